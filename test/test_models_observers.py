@@ -1,0 +1,168 @@
+"""Derivation checks for the wheeled-robot kinematics and the two disturbance observers (seed 000)."""
+import numpy as np
+import pytest
+
+from dob_control_ros.models import unicycle as uc
+from dob_control_ros.models.disturbances import BandLimitedNoise, HarmonicDisturbance, SmoothSquareDisturbance
+from dob_control_ros.observers.wmr_dob import (HarmonicDisturbanceObserver, UnknownDisturbanceObserver,
+                                               _s_and_grad, make_wmr_observer)
+
+RHO = 0.2
+rng = np.random.default_rng(0)
+
+
+def test_head_point_kinematics_match_axle_centre_model():
+    # Axle centre c' = v [cos, sin] + d [cos, sin], theta' = w; head point p = c + rho [cos, sin].
+    for _ in range(20):
+        c0, th0 = rng.normal(size=2), rng.uniform(-np.pi, np.pi)
+        v, w, d = rng.normal(size=3)
+        h = 1e-6
+
+        def head(t):
+            th = th0 + w * t
+            # exact axle path for constant (v + d, w)
+            if abs(w) < 1e-12:
+                c = c0 + (v + d) * t * np.array([np.cos(th0), np.sin(th0)])
+            else:
+                c = c0 + (v + d) / w * np.array([np.sin(th) - np.sin(th0), -np.cos(th) + np.cos(th0)])
+            return np.r_[c + RHO * np.array([np.cos(th), np.sin(th)]), th]
+        fd = (head(h) - head(-h)) / (2 * h)
+        xi = head(0.0)
+        np.testing.assert_allclose(uc.follower_rate(xi, [v, w], d, RHO), fd, atol=1e-7)
+        np.testing.assert_allclose(uc.B1(xi[2], RHO) @ [v, w] + uc.B2(xi[2]) * d, fd, atol=1e-7)
+
+
+def test_error_dynamics_match_finite_differences():
+    for _ in range(20):
+        xi_r, xi_f = rng.normal(size=3), rng.normal(size=3)
+        u_r, u_f, d = rng.normal(size=2), rng.normal(size=2), rng.normal()
+        h = 1e-6
+        e = lambda s: uc.tracking_error(uc.leader_closed_form(xi_r, u_r, s),
+                                        xi_f + s * uc.follower_rate(xi_f, u_f, d, RHO))
+        (p1, t1), (p0, t0) = e(h), e(-h)
+        p_dot, th_dot = uc.error_rate(*uc.tracking_error(xi_r, xi_f), u_r, u_f, RHO, d_v=d)
+        np.testing.assert_allclose(p_dot, (p1 - p0) / (2 * h), atol=1e-6)
+        assert th_dot == pytest.approx(uc.wrap_angle(t1 - t0) / (2 * h), abs=1e-6)
+
+
+def test_leader_closed_form_matches_integration():
+    xi0, u = np.array([0.3, -0.2, 0.4]), np.array([0.3, 0.1])
+    x = xi0.copy()
+    for _ in range(1000):
+        x = uc.rk4_step(uc.leader_rate, x, 0.01, u)
+    np.testing.assert_allclose(uc.leader_closed_form(xi0, u, 10.0)[:2], x[:2], atol=1e-9)
+    np.testing.assert_allclose(uc.leader_closed_form(xi0, [0.3, 0.0], 2.0)[:2], xi0[:2] + 0.6 * np.array(
+        [np.cos(0.4), np.sin(0.4)]), atol=1e-12)
+
+
+def test_observer_gain_is_gradient_of_q_and_b2_projection_is_one():
+    for _ in range(20):
+        xi = rng.normal(size=3)
+        s, grad = _s_and_grad(xi)
+        h = 1e-6
+        fd = np.array([(_s_and_grad(xi + h * e)[0] - _s_and_grad(xi - h * e)[0]) / (2 * h) for e in np.eye(3)])
+        np.testing.assert_allclose(grad, fd, atol=1e-8)
+        assert grad @ uc.B2(xi[2]) == pytest.approx(1.0)          # l1 B2 = L1 (Appendix 1)
+        u = rng.normal(size=2)
+        assert grad @ uc.B1(xi[2], RHO) @ u == pytest.approx(u[0] + grad[2] * u[1])
+
+
+def test_dob1_gain_bound_rejected():
+    with pytest.raises(ValueError, match='2/delta = 40'):
+        UnknownDisturbanceObserver(40.0, 0.05)
+    with pytest.raises(ValueError, match='L1'):
+        UnknownDisturbanceObserver(0.0, 0.05)
+    assert UnknownDisturbanceObserver(39.9, 0.05).discrete_pole == pytest.approx(-0.995)
+
+
+def test_dob1_error_decays_by_discrete_pole_for_constant_disturbance():
+    # Straight motion (w = 0) makes q1 linear along the path, so the Euler error recursion
+    # e[k+1] = (1 - delta L1) e[k] holds exactly (seed 000, "Some Risks").
+    delta, L1, d = 0.05, 10.0, 0.25
+    obs = UnknownDisturbanceObserver(L1, delta)
+    xi = np.array([0.1, -0.3, 0.7])
+    obs.reset(xi)
+    u = np.array([0.4, 0.0])
+    errors = []
+    for _ in range(10):
+        errors.append(d - obs.estimate(xi))
+        obs.advance(xi, u, delta)
+        xi = xi + delta * uc.follower_rate(xi, u, d, RHO)
+    ratios = np.array(errors[1:]) / np.array(errors[:-1])
+    np.testing.assert_allclose(ratios, 1 - delta * L1, rtol=1e-9)
+
+
+def test_dob2_poles_and_discrete_stability():
+    obs = HarmonicDisturbanceObserver([1.0, 2.0], 0.05, poles=[-2, -2.5, -3, -3.5])
+    eig = np.sort(np.linalg.eigvals(obs.W - np.outer(obs.L, obs.C)).real)
+    np.testing.assert_allclose(eig, [-3.5, -3, -2.5, -2], atol=1e-8)
+    assert obs.spectral_radius < 1.0
+    np.testing.assert_allclose(np.abs(np.linalg.eigvals(obs.error_matrix)), obs.spectral_radius, atol=0.2)
+    # A gain whose Euler error matrix leaves the unit circle is refused.
+    with pytest.raises(ValueError, match='spectral radius'):
+        HarmonicDisturbanceObserver([1.0, 2.0], 0.05, poles=[-40, -41, -42, -43])
+    with pytest.raises(ValueError, match='2 per frequency'):
+        HarmonicDisturbanceObserver([1.0, 2.0], 0.05, poles=[-2, -3])
+    with pytest.raises(ValueError, match='distinct'):
+        HarmonicDisturbanceObserver([1.0, 1.0], 0.05, poles=[-2, -3, -4, -5])
+
+
+def test_dob2_error_recursion_matches_error_matrix_for_straight_motion():
+    # With w = 0 and the plant integrated by the same Euler step, e_d[k+1] = A_e e_d[k] + (d[k+1] - A_W d[k])
+    # where A_W = I + delta W; check the A_e part with a constant-in-exosystem-Euler disturbance.
+    delta = 0.05
+    obs = HarmonicDisturbanceObserver([1.0, 2.0], delta, poles=[-2, -2.5, -3, -3.5])
+    dvec = np.array([0.1, 0.2, -0.05, 0.1])
+    xi = np.array([0.2, 0.1, -0.4])
+    obs.reset(xi)
+    u = np.array([0.3, 0.0])
+    A_w = np.eye(4) + delta * obs.W
+    for _ in range(5):
+        e = dvec - obs.estimate_state(xi)
+        obs.advance(xi, u, delta)
+        xi = xi + delta * uc.follower_rate(xi, u, float(obs.C[0] @ dvec), RHO)
+        dvec = A_w @ dvec
+        np.testing.assert_allclose(dvec - obs.estimate_state(xi), obs.error_matrix @ e, atol=1e-12)
+
+
+def _closed_loop_estimation_error(observer, disturbance, T=20.0, delta=0.05, sub=10):
+    """Observer inside a simple feedback loop on the continuous (RK4) plant; RMS error, 2nd half."""
+    xi = np.array([-0.5, -0.5, 0.3])
+    ur, t, prev, errs = np.array([0.3, 0.1]), 0.0, None, []
+    observer.reset(xi)
+    for _ in range(int(T / delta)):
+        if prev is not None:
+            observer.advance(prev[0], prev[1], delta)
+        dh = observer.estimate(xi)
+        xr = uc.leader_closed_form(np.zeros(3), ur, t)
+        pd = (uc.leader_closed_form(np.zeros(3), ur, t + delta)[:2] - xr[:2]) / delta + (xr[:2] - xi[:2])
+        u = np.linalg.solve(uc.B1(xi[2], RHO)[:2], pd)
+        u[0] -= dh
+        errs.append(disturbance(t) - dh)
+        prev = (xi.copy(), u)
+        for j in range(sub):
+            xi = uc.rk4_step(uc.follower_rate, xi, delta / sub, u, disturbance(t + (j + 0.5) * delta / sub), RHO)
+        t += delta
+    e = np.array(errs[len(errs) // 2:])
+    return float(np.sqrt(np.mean(e ** 2)))
+
+
+def test_dob2_tracks_harmonic_disturbance_within_5_percent_and_beats_dob1():
+    dist = HarmonicDisturbance([0.2, 0.1], [1.0, 2.0], [0.0, 0.5])
+    e2 = _closed_loop_estimation_error(make_wmr_observer('dob2', 0.05), dist)
+    e1 = _closed_loop_estimation_error(make_wmr_observer('dob1', 0.05), dist)
+    e0 = _closed_loop_estimation_error(make_wmr_observer('none', 0.05), dist)
+    assert e2 / dist.bound < 0.05
+    assert e2 < e1 < e0
+
+
+def test_disturbance_signals_are_bounded_and_reproducible():
+    n1, n2 = BandLimitedNoise(0.1, 0.5, 0.3, seed=3), BandLimitedNoise(0.1, 0.5, 0.3, seed=3)
+    t = np.linspace(0, 60, 6001)
+    a = np.array([n1(x) for x in t])
+    b = np.array([n2(x) for x in t[::-1]])[::-1]   # asked in reverse order: same values
+    np.testing.assert_array_equal(a, b)
+    assert np.max(np.abs(a)) <= 0.3
+    assert 0.05 < np.std(a) < 0.15
+    sq = SmoothSquareDisturbance(0.15, 7.0)
+    assert max(abs(sq(x)) for x in t) <= 0.15
