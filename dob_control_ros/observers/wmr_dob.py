@@ -12,6 +12,9 @@ Discretisation (seed 000, "DOBs (be careful)"): forward Euler on z, z[k+1] = z[k
 The observer is advanced with the *actual* interval between the two state samples it was
 given, so a late or missed sample does not silently change the gain.
 
+All three observers share one interface: reset(xi, previous_state=None), estimate(xi),
+estimate_state(xi) (what reset() takes to continue without a jump), advance(xi, u, dt).
+
 Use per control tick k:   observer.advance(xi[k-1], u[k-1], dt)   (if k > 0)
                           d_hat = observer.estimate(xi[k])
 The order is the seed's loop (estimate, solve, apply, update) with the update moved to the
@@ -54,14 +57,17 @@ class UnknownDisturbanceObserver:
     def discrete_pole(self):
         return 1.0 - self.sample_time * self.gain
 
-    def reset(self, xi, d_hat0=0.0):
-        """Start so that estimate(xi) == d_hat0."""
+    def reset(self, xi, d_hat0=None):
+        """Start so that estimate(xi) == d_hat0 (0 if None)."""
         s, _ = _s_and_grad(np.asarray(xi, dtype=float))
-        self.z = float(d_hat0) - self.gain * s
+        self.z = (0.0 if d_hat0 is None else float(d_hat0)) - self.gain * s
 
     def estimate(self, xi):
         s, _ = _s_and_grad(xi)
         return self.z + self.gain * s
+
+    # The estimated disturbance state, what reset() takes to continue from (here: d_hat itself).
+    estimate_state = estimate
 
     def advance(self, xi, u, dt):
         """z <- z + dt z'(xi, u), with z1' = -l1 (B2 (q1 + z1) + B1 u)."""
@@ -159,6 +165,9 @@ class NoDisturbanceObserver:
 
     def estimate(self, xi):
         return 0.0
+
+    def estimate_state(self, xi):
+        return None
 
     def advance(self, xi, u, dt):
         pass

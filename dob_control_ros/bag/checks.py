@@ -1,0 +1,485 @@
+"""Offline checks of a recorded wheeled-robot DRMPC run (seed 000).
+
+Input: a run folder ``bags/<scenario>_<stamp>/`` with the .mcap, ``metadata.yaml`` and
+``params.yaml`` (the effective ROS 2 parameter file of the run). The thresholds are the
+``scenario_runner.ros__parameters.checks`` map of params.yaml:
+
+    max_<metric>: T   passes iff metrics[<metric>] <= T
+    min_<metric>: T   passes iff metrics[<metric>] >= T
+    anything else     a setting (e.g. window_start_fraction), not a check
+
+A metric that is missing, null or NaN fails its check: a check that cannot fail is a defect.
+Nested metrics are addressed with dots (``max_fallbacks.stop``).
+
+All times come from header stamps (producer clocks), in seconds relative to the first
+/robot/odom stamp. Topic names and status keys come from ``dob_control_ros.wmr_interface``.
+
+CLI:  offline_check <run_dir> [--no-plots] [--json PATH]
+      python -m dob_control_ros.bag.checks <run_dir> ...
+      exit 0: all checks pass, 1: some check fails, 2: unreadable input.
+No rclpy in here: the offline tools run without ROS.
+"""
+import argparse
+import json
+import math
+import os
+import sys
+
+import numpy as np
+
+from dob_control_ros import wmr_interface as wi
+from dob_control_ros.bag.observer_replay import (
+    ReplayError, RunInputError, get_path, load_params, node_params, parse_float, read_run,
+    replay_messages,
+    sort_by_tick, stamp_ns, status_dicts)
+
+CheckInputError = RunInputError  # raised for unreadable input (CLI exit code 2)
+
+DEFAULT_WINDOW_START_FRACTION = 0.5
+INPUT_SET_TOLERANCE = 1e-6
+LATE_FACTOR = 1.5
+REPORT_NAME = 'report.json'
+RUNNER_METRICS_NAME = 'runner_metrics.json'  # metrics only the scenario runner knows
+FALLBACK_KINDS = ('shifted_plan', 'relaxed', 'stop', 'bad_input')  # wmr_interface 'fallback'
+
+
+# --------------------------------------------------------------------------- small helpers
+def _rms(x):
+    x = np.asarray(x, dtype=float)
+    return float(np.sqrt(np.mean(x * x))) if x.size else None
+
+
+def _max(x):
+    x = np.asarray(x, dtype=float)
+    return float(np.max(x)) if x.size else None
+
+
+def _pct(x, q):
+    x = np.asarray(x, dtype=float)
+    return float(np.percentile(x, q)) if x.size else None
+
+
+def _truthy(value):
+    return str(value).strip().lower() == 'true'
+
+
+def _float(value, default=math.nan):
+    try:
+        return parse_float(value)
+    except (TypeError, ValueError):
+        return default
+
+
+def _clean(obj):
+    """JSON-safe copy: numpy scalars -> python, non-finite floats -> None."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    return obj
+
+
+def topic_metric_name(topic):
+    return 'message_count_' + topic.lstrip('/').replace('/', '_')
+
+
+def _sorted_by_stamp(items):
+    return sorted(((stamp_ns(m), m) for _, m in items), key=lambda p: p[0])
+
+
+def _timing(stamps_ns, period, prefix):
+    """Period statistics of a fixed-rate producer from its header stamps."""
+    out = {f'{prefix}_period_p50_s': None, f'{prefix}_period_p99_s': None,
+           f'{prefix}_period_max_s': None, f'{prefix}_period_mean_s': None,
+           f'{prefix}_period_std_s': None, f'{prefix}_late_fraction': None,
+           f'{prefix}_rate_hz': None}
+    s = np.sort(np.asarray(stamps_ns, dtype=np.int64))
+    if s.size < 2:
+        return out
+    d = np.diff(s).astype(float) * 1e-9
+    elapsed = float(s[-1] - s[0]) * 1e-9
+    out.update({
+        f'{prefix}_period_p50_s': _pct(d, 50), f'{prefix}_period_p99_s': _pct(d, 99),
+        f'{prefix}_period_max_s': _max(d), f'{prefix}_period_mean_s': float(np.mean(d)),
+        f'{prefix}_period_std_s': float(np.std(d)),
+        f'{prefix}_rate_hz': (s.size - 1) / elapsed if elapsed > 0 else None,
+    })
+    if period is not None and float(period) > 0:
+        out[f'{prefix}_late_fraction'] = float(np.mean(d > LATE_FACTOR * float(period)))
+    return out
+
+
+# --------------------------------------------------------------------------- metrics
+def _load(run_dir):
+    if not os.path.isdir(str(run_dir)):
+        raise RunInputError(f'run folder not found: {run_dir}')
+    params = load_params(run_dir)
+    msgs = read_run(run_dir)
+    return params, msgs
+
+
+def checks_config(params):
+    """The thresholds/settings map of scenario_runner, with nested maps flattened to dots."""
+    runner = node_params(params, 'scenario_runner')
+    raw = runner.get('checks', {}) or {}
+    flat = {}
+
+    def walk(prefix, d):
+        for k, v in d.items():
+            key = f'{prefix}.{k}' if prefix else str(k)
+            if isinstance(v, dict):
+                walk(key, v)
+            else:
+                flat[key] = v
+    if isinstance(raw, dict):
+        walk('', raw)
+    return flat
+
+
+def _compute(params, msgs):
+    """(metrics, series): metrics as documented in compute_wmr_metrics, series for the plots."""
+    ctrl = node_params(params, 'drmpc_controller')
+    plant = node_params(params, 'wmr_plant')
+    settings = checks_config(params)
+    frac = _float(settings.get('window_start_fraction', DEFAULT_WINDOW_START_FRACTION),
+                  DEFAULT_WINDOW_START_FRACTION)
+    control_period = get_path(ctrl, 'control_period')
+    step_period = get_path(plant, 'step_period')
+    a = get_path(ctrl, 'input_set.a')
+    b = get_path(ctrl, 'input_set.b')
+    observer_type = get_path(ctrl, 'observer.type', 'none')
+
+    m = {'observer_type': observer_type, 'window_start_fraction': frac}
+    series = {'control_period': control_period, 'a': a, 'b': b}
+
+    # ---- time base: /robot/odom stamps
+    odom = _sorted_by_stamp(msgs.get(wi.ROBOT_ODOM, []))
+    odom_ns = np.array([s for s, _ in odom], dtype=np.int64)
+    if odom_ns.size:
+        t0 = int(odom_ns.min())
+        t_rel = (odom_ns - t0).astype(float) * 1e-9
+        duration = float(t_rel[-1])
+        w0 = frac * duration
+    else:
+        t0, t_rel, duration, w0 = None, np.zeros(0), None, None
+    m['duration_s'] = duration
+    m['window_start_s'] = w0
+    series['window_start_s'] = w0
+
+    def rel(ns):
+        ns = np.asarray(ns, dtype=np.int64)
+        if t0 is None:
+            return np.full(ns.shape, math.nan)
+        return (ns - t0).astype(float) * 1e-9
+
+    def in_window(t):
+        if w0 is None:
+            return np.zeros(np.shape(t), dtype=bool)
+        return np.asarray(t) >= w0
+
+    # ---- tracking: ||p_r - p_f|| at each odom stamp, leader interpolated at that stamp
+    fx = np.array([float(o.pose.pose.position.x) for _, o in odom])
+    fy = np.array([float(o.pose.pose.position.y) for _, o in odom])
+    leader = _sorted_by_stamp(msgs.get(wi.LEADER_ODOM, []))
+    l_ns = np.array([s for s, _ in leader], dtype=np.int64)
+    lx = np.array([float(o.pose.pose.position.x) for _, o in leader])
+    ly = np.array([float(o.pose.pose.position.y) for _, o in leader])
+    series['leader_xy'] = np.column_stack([lx, ly]) if lx.size else np.zeros((0, 2))
+    series['follower_xy'] = np.column_stack([fx, fy]) if fx.size else np.zeros((0, 2))
+    if l_ns.size and odom_ns.size:
+        l_ns, first = np.unique(l_ns, return_index=True)
+        lx, ly = lx[first], ly[first]
+        lt = rel(l_ns)
+        ok = (odom_ns >= l_ns[0]) & (odom_ns <= l_ns[-1])
+        tt = t_rel[ok]
+        err = np.hypot(np.interp(tt, lt, lx) - fx[ok], np.interp(tt, lt, ly) - fy[ok])
+        win = in_window(tt)
+        m.update({'tracking_rms_m': _rms(err[win]), 'tracking_max_m': _max(err[win]),
+                  'tracking_rms_full_m': _rms(err), 'tracking_samples': int(err.size),
+                  'tracking_excluded_samples': int(np.count_nonzero(~ok))})
+        series['tracking_t'], series['tracking_err'] = tt, err
+    else:
+        m.update({'tracking_rms_m': None, 'tracking_max_m': None, 'tracking_rms_full_m': None,
+                  'tracking_samples': 0, 'tracking_excluded_samples': int(odom_ns.size)})
+
+    # ---- disturbance estimation
+    true = _sorted_by_stamp(msgs.get(wi.TRUE_DISTURBANCE, []))
+    true_map = {}
+    for s, msg in true:
+        true_map[s] = float(msg.twist.linear.x)
+    est = [(s, float(msg.twist.linear.x))
+           for s, msg in _sorted_by_stamp(msgs.get(wi.DISTURBANCE_ESTIMATE, []))]
+    if not est and observer_type == 'none':
+        est = [(s, 0.0) for s in sorted(true_map)]   # the 'no DOB' baseline estimates zero
+    m['estimation_unmatched_stamps'] = 0
+    m['estimation_excluded_samples'] = 0
+    if true_map:
+        tn = np.array(sorted(true_map), dtype=np.int64)
+        tv = np.array([true_map[s] for s in tn])
+        m['disturbance_amplitude'] = float(np.max(np.abs(tv)))
+    else:
+        tn, tv = np.zeros(0, dtype=np.int64), np.zeros(0)
+        m['disturbance_amplitude'] = None
+    e_ns, e_true, e_hat = [], [], []
+    for s, dh in est:
+        if s in true_map:
+            d = true_map[s]
+        elif tn.size and tn[0] <= s <= tn[-1]:
+            m['estimation_unmatched_stamps'] += 1
+            d = float(np.interp(float(s - tn[0]), (tn - tn[0]).astype(float), tv))
+        else:
+            m['estimation_excluded_samples'] += 1
+            continue
+        e_ns.append(s)
+        e_true.append(d)
+        e_hat.append(dh)
+    e_t = rel(e_ns)
+    e_true, e_hat = np.asarray(e_true, dtype=float), np.asarray(e_hat, dtype=float)
+    e_err = e_true - e_hat
+    win = in_window(e_t)
+    m['estimation_samples'] = int(e_err.size)
+    m['estimation_rms'] = _rms(e_err[win])
+    m['estimation_rms_full'] = _rms(e_err)
+    m['estimation_max_abs'] = _max(np.abs(e_err[win]))
+    amp, rms = m['disturbance_amplitude'], m['estimation_rms']
+    m['estimation_rms_ratio'] = rms / amp if (rms is not None and amp) else None
+    series.update({'est_t': e_t, 'est_true': e_true, 'est_hat': e_hat})
+
+    # ---- input set |v|/a + |w|/b <= 1 on the executed commands
+    cmd = _sorted_by_stamp(msgs.get(wi.CMD_VEL, []))
+    cmd_ns = np.array([s for s, _ in cmd], dtype=np.int64)
+    cv = np.array([float(c.twist.linear.x) for _, c in cmd])
+    cw = np.array([float(c.twist.angular.z) for _, c in cmd])
+    series.update({'cmd_t': rel(cmd_ns), 'cmd_v': cv, 'cmd_w': cw})
+    if a and b and float(a) > 0 and float(b) > 0:
+        ratio = np.abs(cv) / float(a) + np.abs(cw) / float(b)
+        # a non-finite command is a violation too (NaN never compares <=)
+        m['constraint_violations'] = int(np.count_nonzero(~(ratio <= 1.0 + INPUT_SET_TOLERANCE)))
+        m['input_set_max'] = float(np.max(ratio)) if ratio.size else None
+    else:
+        m['constraint_violations'] = None
+        m['input_set_max'] = None
+
+    # ---- per-tick MPC status
+    statuses = sort_by_tick(status_dicts(msgs.get(wi.MPC_STATUS, [])))
+    vals = [v for _, v in statuses]
+    ok = np.array([_truthy(v.get('input_ok')) for v in vals], dtype=bool)
+    solve = np.array([_float(v.get('solve_time_s')) for v in vals])
+    st_t = rel([s for s, _ in statuses])
+    s_ok = solve[ok]
+    s_ok = s_ok[np.isfinite(s_ok)]
+    m.update({'solve_time_p50_s': _pct(s_ok, 50), 'solve_time_p90_s': _pct(s_ok, 90),
+              'solve_time_p99_s': _pct(s_ok, 99), 'solve_time_max_s': _max(s_ok),
+              'solve_time_mean_s': float(np.mean(s_ok)) if s_ok.size else None})
+    series['solve_t'], series['solve_time'] = st_t[ok], solve[ok]
+    success = np.array([_truthy(v.get('success')) for v in vals], dtype=bool)
+    m['solver_failures'] = int(np.count_nonzero(ok & ~success))
+    fallbacks = {kind: 0 for kind in FALLBACK_KINDS}  # zeros too: max_fallbacks.stop works
+    for v in vals:
+        kind = v.get('fallback', 'none')
+        if kind != 'none':
+            fallbacks[kind] = fallbacks.get(kind, 0) + 1
+    m['fallbacks'] = dict(sorted(fallbacks.items()))
+    m['fallback_total'] = int(sum(fallbacks.values()))
+    feas = np.array([_truthy(v.get('feasibility_active')) for v in vals], dtype=bool)
+    m['feasibility_active_fraction'] = float(np.mean(feas)) if feas.size else None
+    m['feasibility_first_active_s'] = (float(st_t[np.argmax(feas)])
+                                       if feas.any() and t0 is not None else None)
+    m['projected_count'] = int(sum(_truthy(v.get('projected')) for v in vals))
+    m['input_rejections'] = int(np.count_nonzero(~ok))
+    m['ticks'] = int(len(vals))
+    tick_ids = sorted({int(v['tick']) for v in vals
+                       if str(v.get('tick', '')).lstrip('-').isdigit()})
+    m['missing_ticks'] = (int(tick_ids[-1] - tick_ids[0] + 1 - len(tick_ids))
+                          if tick_ids else None)
+
+    # ---- loop timing from header stamps
+    m.update(_timing(cmd_ns, control_period, 'control'))
+    m.update(_timing(odom_ns, step_period, 'plant'))
+
+    # ---- message counts
+    counts = {topic: len(items) for topic, items in sorted(msgs.items())}
+    m['message_counts'] = counts
+    for topic in list(wi.TOPIC_TYPES) + list(counts):
+        m[topic_metric_name(topic)] = int(counts.get(topic, 0))
+
+    # ---- deterministic observer replay
+    try:
+        rep = replay_messages(msgs, params)
+        m['observer_replay_max_abs_diff'] = rep['max_abs_diff']
+        m['observer_replay_ticks'] = len(rep['replayed'])
+        m['observer_replay_error'] = None
+        if not math.isfinite(rep['max_abs_diff']):
+            m['observer_replay_error'] = (
+                'a recorded estimate is non-finite or missing '
+                f"({rep['missing_topic_estimates']} ticks without {wi.DISTURBANCE_ESTIMATE})")
+    except (ReplayError, KeyError, ValueError, TypeError, AttributeError) as exc:
+        m['observer_replay_max_abs_diff'] = None
+        m['observer_replay_ticks'] = 0
+        m['observer_replay_error'] = f'{type(exc).__name__}: {exc}'
+    return _clean(m), series
+
+
+def _merge_runner_metrics(run_dir, metrics):
+    """Merge <run_dir>/runner_metrics.json (e.g. dropped_messages, node_failures: facts the bag
+    cannot hold) into ``metrics``; bag-derived metrics win on a name clash."""
+    path = os.path.join(str(run_dir), RUNNER_METRICS_NAME)
+    if not os.path.isfile(path):
+        return metrics
+    try:
+        with open(path) as f:
+            extra = json.load(f)
+    except (OSError, ValueError) as exc:
+        raise RunInputError(f'cannot parse {path}: {exc}') from exc
+    if not isinstance(extra, dict):
+        raise RunInputError(f'{path}: expected a JSON object of metrics')
+    for k, v in _clean(extra).items():
+        metrics.setdefault(k, v)
+    return metrics
+
+
+def compute_wmr_metrics(run_dir):
+    """Metrics of one run folder (JSON-serialisable; None where not computable).
+
+    Names: duration_s, window_start_s, tracking_rms_m, tracking_max_m, tracking_rms_full_m,
+    estimation_rms, estimation_rms_full, estimation_max_abs, disturbance_amplitude,
+    estimation_rms_ratio, estimation_unmatched_stamps, constraint_violations, input_set_max,
+    solve_time_{p50,p90,p99,max,mean}_s, solver_failures, fallbacks, fallback_total,
+    feasibility_active_fraction, feasibility_first_active_s, projected_count,
+    input_rejections, ticks, {control,plant}_period_{p50,p99,max,mean,std}_s,
+    {control,plant}_late_fraction, {control,plant}_rate_hz, message_counts,
+    message_count_<topic>, observer_replay_max_abs_diff (+ a few diagnostics), and whatever
+    <run_dir>/runner_metrics.json holds (the scenario runner's dropped_messages, node_failures).
+    """
+    params, msgs = _load(run_dir)
+    return _merge_runner_metrics(run_dir, _compute(params, msgs)[0])
+
+
+# --------------------------------------------------------------------------- thresholds
+def _lookup(metrics, name):
+    if name in metrics:
+        return metrics[name]
+    return get_path(metrics, name)
+
+
+def _number(x):
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def evaluate(metrics, checks):
+    """[{name, metric, op, threshold, value, passed}] for every max_/min_ key of ``checks``."""
+    results = []
+    for name, threshold in (checks or {}).items():
+        name = str(name)
+        if name.startswith('max_'):
+            metric, op = name[4:], '<='
+        elif name.startswith('min_'):
+            metric, op = name[4:], '>='
+        else:
+            continue  # a setting, not a check
+        value = _number(_lookup(metrics, metric))
+        thr = _number(threshold)
+        if value is None or thr is None:
+            passed = False
+        else:
+            passed = value <= thr if op == '<=' else value >= thr
+        results.append({'name': name, 'metric': metric, 'op': op,
+                        'threshold': thr if thr is not None else _clean(threshold),
+                        'value': value, 'passed': bool(passed)})
+    return results
+
+
+def _scenario_name(params, run_dir):
+    runner = node_params(params, 'scenario_runner')
+    return str(runner.get('scenario') or os.path.basename(os.path.normpath(str(run_dir))))
+
+
+def run_checks(run_dir, plots=True):
+    """Metrics + thresholds from params.yaml -> <run_dir>/report.json (+ plots/); the report."""
+    run_dir = str(run_dir)
+    params, msgs = _load(run_dir)
+    metrics, series = _compute(params, msgs)
+    _merge_runner_metrics(run_dir, metrics)
+    checks = evaluate(metrics, checks_config(params))
+    report = {'scenario': _scenario_name(params, run_dir), 'run_dir': os.path.abspath(run_dir),
+              'metrics': metrics, 'checks': checks,
+              'passed': bool(checks) and all(c['passed'] for c in checks),
+              'plots': [], 'notes': []}
+    if not checks:
+        report['notes'].append('no max_/min_ checks in scenario_runner.checks: nothing verified, '
+                               'the run does not pass')
+    if metrics.get('observer_replay_error'):
+        report['notes'].append('observer replay: ' + metrics['observer_replay_error'])
+    if plots:
+        from dob_control_ros.bag.plots import make_wmr_plots
+        try:
+            paths = make_wmr_plots(os.path.join(run_dir, 'plots'), series)
+            report['plots'] = [os.path.relpath(p, run_dir) for p in paths]
+        except Exception as exc:  # a plotting problem must not hide the verdict
+            report['notes'].append(f'plots failed: {type(exc).__name__}: {exc}')
+    report['report_path'] = os.path.join(os.path.abspath(run_dir), REPORT_NAME)
+    with open(report['report_path'], 'w') as f:
+        json.dump(_clean(report), f, indent=2, allow_nan=False)
+    return report
+
+
+# --------------------------------------------------------------------------- CLI
+def _fmt(x):
+    if x is None:
+        return 'null'
+    if isinstance(x, float):
+        return f'{x:.6g}'
+    return str(x)
+
+
+def format_table(report):
+    rows = [(c['name'], _fmt(c['value']), c['op'], _fmt(c['threshold']),
+             'PASS' if c['passed'] else 'FAIL') for c in report['checks']]
+    head = ('check', 'value', 'op', 'threshold', 'result')
+    widths = [max(len(r[i]) for r in rows + [head]) for i in range(5)]
+    line = lambda r: '  '.join(s.ljust(w) if i in (0, 2, 4) else s.rjust(w)  # noqa: E731
+                               for i, (s, w) in enumerate(zip(r, widths))).rstrip()
+    out = [f"scenario: {report['scenario']}", line(head), line(['-' * w for w in widths])]
+    out += [line(r) for r in rows]
+    n_fail = sum(not c['passed'] for c in report['checks'])
+    verdict = 'PASSED' if report['passed'] else (
+        f'FAILED ({n_fail} of {len(rows)} checks)' if rows else 'FAILED (no checks)')
+    out.append(f'{verdict}')
+    for note in report.get('notes', []):
+        out.append(f'note: {note}')
+    return '\n'.join(out)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(
+        prog='offline_check',
+        description='Offline checks of a recorded wheeled-robot DRMPC run folder '
+                    '(exit 0: all pass, 1: a check fails, 2: unreadable input).')
+    parser.add_argument('run_dir', help='run folder: .mcap + params.yaml (+ metadata.yaml)')
+    parser.add_argument('--no-plots', action='store_true', help='do not draw the PNG figures')
+    parser.add_argument('--json', metavar='PATH', help='also write the report to PATH')
+    args = parser.parse_args(argv)
+    try:
+        report = run_checks(args.run_dir, plots=not args.no_plots)
+    except RunInputError as exc:
+        print(f'offline_check: error: {exc}', file=sys.stderr)
+        return 2
+    if args.json:
+        with open(args.json, 'w') as f:
+            json.dump(_clean(report), f, indent=2, allow_nan=False)
+    print(format_table(report))
+    print(f"report: {report['report_path']}")
+    return 0 if report['passed'] else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
