@@ -1,0 +1,76 @@
+# Wheeled mobile robot DRMPC (seed 000): every parameter of every node, with the values we chose.
+# Scenario files (wmr_*.yaml) name this file as `base` and override what differs.
+# ROS 2 parameter format; nested maps are dotted parameter names (input_set.a, observer.type, ...).
+# On a full Jazzy install:
+#   ros2 run dob_control_ros drmpc_controller --ros-args --params-file config/wmr_base.yaml \
+#        --params-file config/wmr_dob2_harmonic_n80.yaml
+scenario_runner:
+  ros__parameters:
+    duration_s: 20.0
+    nodes: [virtual_leader, wmr_plant, drmpc_controller]
+    checks:
+      window_start_fraction: 0.5          # metrics over the second half of the run
+      max_constraint_violations: 0        # executed command inside |v|/a + |w|/b <= 1 (+1e-6)
+      max_dropped_messages: 0             # published (node counts) vs recorded (bag)
+      max_node_failures: 0
+      max_observer_replay_max_abs_diff: 1.0e-9   # offline replay reproduces the estimates
+      max_solve_time_p99_s: 0.05          # p99 below delta: real time
+      min_message_count_cmd_vel: 250      # 20 Hz for 20 s, minus start-up
+      max_control_late_fraction: 0.05     # periods > 1.5 delta
+
+virtual_leader:
+  ros__parameters:
+    v_r: 0.3                  # m/s; lambda_r = sqrt(2) v_r / a = 0.42 < 1 as the seed's r requires
+    w_r: 0.1                  # rad/s: a circle of radius 3 m
+    initial_pose: [0.0, 0.0, 0.0]
+    publish_period: 0.01
+
+wmr_plant:
+  ros__parameters:
+    rho: 0.2                  # m; the true head-point offset (controller uses the same nominal value)
+    step_period: 0.05         # s; seed: delta (synchronous) or delta/5 (asynchronous)
+    integration_substeps: 10  # RK4 substeps per step
+    initial_pose: [-0.6, -0.8, 0.0]   # 1 m behind the leader: feasibility constraints start inactive
+    cmd_timeout_s: 0.5
+    disturbance:
+      harmonic_amplitudes: [0.2, 0.1]   # d_v = 0.2 sin(t) + 0.1 sin(2t + 0.5) m/s
+      harmonic_frequencies: [1.0, 2.0]
+      harmonic_phases: [0.0, 0.5]
+      unknown_amplitude: 0.0
+      unknown_period: 7.0
+      noise_std: 0.0
+      noise_bandwidth_hz: 0.5
+      noise_bound: 0.3
+      noise_seed: 1
+
+drmpc_controller:
+  ros__parameters:
+    control_period: 0.05      # s; seed delta
+    horizon_steps: 80         # seed: T = 4 s
+    rho: 0.2
+    input_set:
+      a: 1.0                  # m/s
+      b: 2.0                  # rad/s
+    weights:
+      P: [10.0, 10.0]
+      Q: [1.0, 1.0]
+      terminal: 0.5           # seed: 1/2 ||p_rf(T)||^2
+    feasibility:
+      enabled: true
+      varrho: 0.1             # m/s, bound on |d_v - d_hat| assumed in r
+      v_r_max: 0.3            # m/s, leader speed bound used in r
+      k1: 1.0
+      k2: 1.0
+      epsilon_fraction: 1.0   # epsilon = r
+    observer:
+      type: dob2
+      dob1_gain: 10.0         # 1/s; discrete pole 1 - delta L1 = 0.5, inside (0 < L1 < 2/delta = 40)
+      dob2_frequencies: [1.0, 2.0]
+      dob2_poles: [-2.0, -2.5, -3.0, -3.5]
+    solver:
+      name: fatrop            # structure-exploiting interior point (see controllers/drmpc.py)
+      max_iter: 100
+      time_budget_fraction: 0.4   # per attempt; primary + relaxed retry stay within delta
+    odom_timeout_s: 0.5
+    expected_frame: odom
+    publish_plan: true

@@ -1,0 +1,278 @@
+"""Shared ROS glue for every node: typed parameters with ranges, loop statistics, /diagnostics,
+counted publishers, clean shutdown. No algorithm lives here.
+"""
+import json
+import math
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Optional, Sequence
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from dob_control_ros.wmr_interface import DIAGNOSTICS
+
+# Exit code of a node that refused to start because of a bad parameter.
+EXIT_BAD_PARAMETER = 2
+
+
+class ParameterError(ValueError):
+    """A parameter value the node cannot run with; the message names it and the allowed range."""
+
+
+@dataclass
+class Param:
+    """One declared parameter: name, default (its type is the parameter's type), unit, meaning, range.
+
+    ``low``/``high`` bound numbers (and every element of numeric arrays); ``choices`` bounds strings;
+    ``length`` fixes an array's size; ``check`` is an extra predicate with its own message.
+    """
+    name: str
+    default: Any
+    description: str
+    unit: str = ''
+    low: Optional[float] = None
+    high: Optional[float] = None
+    choices: Optional[Sequence[str]] = None
+    length: Optional[int] = None
+    check: Optional[Callable[[Any], Optional[str]]] = None
+
+    def allowed(self):
+        if self.choices is not None:
+            return 'one of ' + ', '.join(repr(c) for c in self.choices)
+        parts = []
+        if self.low is not None or self.high is not None:
+            lo = '-inf' if self.low is None else f'{self.low:g}'
+            hi = 'inf' if self.high is None else f'{self.high:g}'
+            parts.append(f'[{lo}, {hi}]' + (f' {self.unit}' if self.unit else ''))
+        if self.length is not None:
+            parts.append(f'{self.length} elements')
+        return ', '.join(parts) if parts else 'any ' + type(self.default).__name__
+
+    def descriptor(self):
+        d = ParameterDescriptor(description=f'{self.description} [{self.unit}]' if self.unit else self.description,
+                                additional_constraints=f'allowed: {self.allowed()}')
+        # Ranges on scalars are also enforced by rclpy and shown by `ros2 param describe`.
+        if isinstance(self.default, bool):
+            return d
+        if isinstance(self.default, float) and (self.low is not None and self.high is not None):
+            d.floating_point_range = [FloatingPointRange(from_value=float(self.low), to_value=float(self.high))]
+        elif isinstance(self.default, int) and (self.low is not None and self.high is not None):
+            d.integer_range = [IntegerRange(from_value=int(self.low), to_value=int(self.high), step=1)]
+        return d
+
+    def validate(self, value):
+        def fail(why):
+            raise ParameterError(f"parameter '{self.name}' = {value!r} {why}; allowed: {self.allowed()}"
+                                 f" ({self.description})")
+        if self.choices is not None and value not in self.choices:
+            fail('is not allowed')
+        values = list(value) if isinstance(value, (list, tuple, np.ndarray)) else None
+        if values is not None and self.length is not None and len(values) != self.length:
+            fail(f'has {len(values)} elements')
+        numbers = values if values is not None else [value]
+        for x in numbers:
+            if isinstance(x, (int, float)) and not isinstance(x, bool):
+                if not math.isfinite(x):
+                    fail('is not finite')
+                if (self.low is not None and x < self.low) or (self.high is not None and x > self.high):
+                    fail('is out of range')
+        if self.check is not None:
+            why = self.check(value)
+            if why:
+                fail(why)
+        return value
+
+
+def declare_parameters(node, params: Sequence[Param]) -> dict:
+    """Declare and validate; returns {name: value}. Raises ParameterError naming the parameter."""
+    out = {}
+    for p in params:
+        try:
+            value = node.declare_parameter(p.name, p.default, p.descriptor()).value
+        except InvalidParameterValueException as exc:
+            raise ParameterError(f"parameter '{p.name}': {exc}; allowed: {p.allowed()} ({p.description})") from None
+        except InvalidParameterTypeException:
+            raise ParameterError(f"parameter '{p.name}' has the wrong type: expected "
+                                 f'{type(p.default).__name__} like {p.default!r} (write 1.0, not 1, for '
+                                 f'doubles); allowed: {p.allowed()}') from None
+        out[p.name] = p.validate(value)
+    return out
+
+
+def reliable_qos(depth=10, latched_history=False):
+    """Our publishers: reliable; with ``latched_history`` transient-local so a recorder that
+    discovers the topic a little late still receives the first messages (rosbag2 does the same)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched_history else DurabilityPolicy.VOLATILE)
+
+
+def stamp_to_ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def ns_to_stamp(ns: int) -> Time:
+    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def yaw_to_quaternion(yaw):
+    return 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+
+
+def quaternion_to_yaw(q):
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+class LoopStats:
+    """Tick periods and work durations of a fixed-rate loop, kept in a fixed-size ring (no churn)."""
+
+    def __init__(self, nominal_period, size=4096):
+        self.nominal = float(nominal_period)
+        self._periods = np.full(size, np.nan)
+        self._work = np.full(size, np.nan)
+        self._i = 0
+        self._last = None
+        self.ticks = 0
+        self.deadline_misses = 0
+
+    def tick_start(self, now_s):
+        if self._last is not None:
+            period = now_s - self._last
+            self._periods[self._i % self._periods.size] = period
+            # A tick that starts more than half a period late is a missed deadline.
+            if period > 1.5 * self.nominal:
+                self.deadline_misses += 1
+        self._last = now_s
+        self.ticks += 1
+
+    def tick_end(self, work_s):
+        self._work[self._i % self._work.size] = work_s
+        self._i += 1
+        if work_s > self.nominal:
+            self.deadline_misses += 1
+
+    def summary(self):
+        p = self._periods[np.isfinite(self._periods)]
+        w = self._work[np.isfinite(self._work)]
+        out = {'ticks': self.ticks, 'deadline_misses': self.deadline_misses}
+        if p.size:
+            out.update(rate_hz=1.0 / float(np.mean(p)), period_p50_ms=1e3 * float(np.median(p)),
+                       period_p99_ms=1e3 * float(np.percentile(p, 99)), period_max_ms=1e3 * float(np.max(p)))
+        if w.size:
+            out.update(work_p50_ms=1e3 * float(np.median(w)), work_p99_ms=1e3 * float(np.percentile(w, 99)))
+        return out
+
+
+def percentiles_ms(samples):
+    s = np.asarray([x for x in samples if math.isfinite(x)])
+    if s.size == 0:
+        return {}
+    return {'p50_ms': 1e3 * float(np.median(s)), 'p90_ms': 1e3 * float(np.percentile(s, 90)),
+            'p99_ms': 1e3 * float(np.percentile(s, 99)), 'max_ms': 1e3 * float(np.max(s))}
+
+
+def key_values(d: dict):
+    return [KeyValue(key=str(k), value=repr(v) if isinstance(v, float) else str(v)) for k, v in d.items()]
+
+
+class DobNode(Node):
+    """Base for our nodes: counted publishers, 1 Hz /diagnostics, final publish counts on exit."""
+
+    def __init__(self, name):
+        super().__init__(name)
+        self.published = {}
+        self._publishers_for_ack = []
+        self._diag_pub = self.create_counted_publisher(DiagnosticArray, DIAGNOSTICS, reliable_qos(10))
+        self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
+
+    def create_counted_publisher(self, msg_type, topic, qos):
+        pub = self.create_publisher(msg_type, topic, qos)
+        self.published.setdefault(pub.topic_name, 0)
+        self._publishers_for_ack.append(pub)
+        name = pub.topic_name
+
+        def publish(msg, _pub=pub, _name=name):
+            _pub.publish(msg)
+            self.published[_name] += 1
+        return publish
+
+    def now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def health(self):
+        """Override: (level, message, dict of key-values) for /diagnostics."""
+        return DiagnosticStatus.OK, 'ok', {}
+
+    def _publish_diagnostics(self):
+        level, message, values = self.health()
+        msg = DiagnosticArray()
+        msg.header.stamp = ns_to_stamp(self.now_ns())
+        msg.status = [DiagnosticStatus(level=level, name=self.get_name(), message=message,
+                                       hardware_id='dob_control_ros', values=key_values(values))]
+        self._diag_pub(msg)
+
+    def flush_publishers(self, timeout_s=1.0):
+        """Wait until reliable subscribers (the recorder) have acknowledged what we sent."""
+        for pub in self._publishers_for_ack:
+            try:
+                pub.wait_for_all_acked(Duration(seconds=timeout_s))
+            except Exception:  # noqa: BLE001  (best effort on shutdown)
+                pass
+
+
+def run_node(node_class, args=None):
+    """Entry-point body shared by every node: start, spin, shut down cleanly.
+
+    Exit codes: 0 after SIGINT/SIGTERM or normal end, 2 for a bad parameter (message on stderr).
+    The last stdout line is JSON with the messages published per topic, for the runner's
+    nothing-dropped check.
+    """
+    # Our own SIGINT/SIGTERM handling. rclpy's would shut the context down at once, and an
+    # exception raised inside a callback can be swallowed by native code (CasADi turns it into a
+    # solver status). A flag checked between executor waits stops the node at a clean point, with
+    # the context still up so the last messages can be flushed to the recorder.
+    rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: stop.set())
+    node = None
+    code = 0
+    try:
+        node = node_class()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except ParameterError as exc:
+        print(f'[{node_class.__name__}] refusing to start: {exc}', file=sys.stderr, flush=True)
+        code = EXIT_BAD_PARAMETER
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        # A second Ctrl-C must not interrupt the clean-up below.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        if node is not None:
+            if hasattr(node, 'on_shutdown'):
+                node.on_shutdown()
+            node.flush_publishers()
+            print(json.dumps({'node': node.get_name(), 'published': node.published}), flush=True)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    sys.exit(code)
+
+
+def monotonic_s():
+    return time.perf_counter()

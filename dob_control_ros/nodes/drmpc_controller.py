@@ -1,0 +1,292 @@
+"""DRMPC controller node (seed 000): disturbance observer + CasADi MPC at a fixed rate.
+
+Each tick, as the seed's loop: (1) estimate d_v from the newest odometry and the observer state,
+(2) solve the MPC for u~_f*, (3) execute u_f = u~_f*(0) - [d_hat, 0]^T and keep (xi, u_f) for
+the observer update at the start of the next tick (wmr_dob.py explains the ordering).
+
+Bad input (odometry or leader missing, older than the timeout, non-finite, wrong frame) never
+reaches the plant: the node sends zero velocity, logs (throttled), reports ERROR on /diagnostics
+and re-initialises the observer from its last estimate once good input returns. Every tick is
+recorded on /controller/mpc_status so the observer can be replayed offline bit for bit
+(bag/observer_replay.py holds the contract).
+"""
+import math
+from collections import deque
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from nav_msgs.msg import Odometry, Path
+
+from dob_control_ros.controllers.drmpc import SOLVERS, DisturbanceRejectionMPC, DrmpcParams
+from dob_control_ros.models.unicycle import tracking_error
+from dob_control_ros.nodes.common import (DobNode, LoopStats, Param, ParameterError, declare_parameters,
+                                          key_values, monotonic_s, ns_to_stamp, percentiles_ms,
+                                          quaternion_to_yaw, reliable_qos, run_node, stamp_to_ns,
+                                          yaw_to_quaternion)
+from dob_control_ros.observers.wmr_dob import OBSERVER_KINDS, make_wmr_observer
+from dob_control_ros.wmr_interface import (CMD_VEL, DISTURBANCE_ESTIMATE, LEADER_ODOM, MPC_STATUS,
+                                           MPC_STATUS_NAME, ODOM_FRAME, PLAN, ROBOT_ODOM)
+
+
+def _diag2(v):
+    return None if len(v) == 2 and all(x >= 0.0 for x in v) else 'must be 2 non-negative diagonal entries'
+
+
+PARAMS = [
+    Param('control_period', 0.05, 'control and observer step delta (seed: 0.05 s)', 's', 0.001, 1.0),
+    Param('horizon_steps', 80, 'MPC horizon N (seed: 80 for T = 4 s; Extension 1: 8)', '', 1, 400),
+    Param('rho', 0.2, 'nominal head-point offset', 'm', 0.01, 2.0),
+    Param('input_set.a', 1.0, 'diamond input set |u|/a + |w|/b <= 1: a', 'm/s', 1e-3, 100.0),
+    Param('input_set.b', 2.0, 'diamond input set: b', 'rad/s', 1e-3, 100.0),
+    Param('weights.P', [10.0, 10.0], 'stage weight on p_rf (diagonal)', '', 0.0, 1e6, check=_diag2),
+    Param('weights.Q', [1.0, 1.0], 'stage weight on the input error u_rf (diagonal)', '', 0.0, 1e6, check=_diag2),
+    Param('weights.terminal', 0.5, 'terminal weight on ||p_rf[N]||^2 (seed: 1/2)', '', 0.0, 1e6),
+    Param('feasibility.enabled', True, 'feasibility-guarantee constraints (activated once satisfiable)'),
+    Param('feasibility.varrho', 0.1, 'bound on the disturbance-estimate error varrho in r', 'm/s', 0.0, 100.0),
+    Param('feasibility.v_r_max', 0.3, 'bound on the leader speed |v_r| assumed in r (< a/sqrt(2))', 'm/s',
+          0.0, 100.0),
+    Param('feasibility.k1', 1.0, 'terminal-controller gain k1 in r', '', 1e-6, 1e3),
+    Param('feasibility.k2', 1.0, 'terminal-controller gain k2 in r', '', 1e-6, 1e3),
+    Param('feasibility.epsilon_fraction', 1.0, 'epsilon = fraction * r (seed: epsilon <= r)', '', 1e-6, 1.0),
+    Param('observer.type', 'dob2', 'disturbance observer', choices=OBSERVER_KINDS),
+    Param('observer.dob1_gain', 10.0, 'DOB1 gain L1 (0 < L1 < 2/delta)', '1/s', 0.0, 1e4),
+    Param('observer.dob2_frequencies', [1.0, 2.0], 'DOB2 known harmonic frequencies c_i', 'rad/s', 0.0, 1e4),
+    Param('observer.dob2_poles', [-2.0, -2.5, -3.0, -3.5], 'DOB2 continuous error poles (2 per frequency)',
+          '1/s', -1e4, 0.0),
+    Param('solver.name', 'fatrop', 'NLP solver behind CasADi', choices=SOLVERS),
+    Param('solver.max_iter', 100, 'NLP iteration limit', '', 1, 10000),
+    Param('solver.time_budget_fraction', 0.4, 'time budget of one solve attempt as a fraction of control_period (two attempts at most)', '',
+          0.05, 1.0),
+    Param('odom_timeout_s', 0.5, 'odometry/leader older than this is stale (zero velocity); 0 = off', 's',
+          0.0, 10.0),
+    Param('expected_frame', ODOM_FRAME, 'frame_id that odometry must carry'),
+    Param('publish_plan', True, 'publish the predicted path on /controller/plan'),
+]
+
+
+def _odom_problem(msg, expected_frame, now_ns, timeout_s):
+    """Why an odometry message cannot be used, or '' if it can."""
+    if msg is None:
+        return 'missing'
+    p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+    if not all(math.isfinite(x) for x in (p.x, p.y, q.x, q.y, q.z, q.w, t.linear.x, t.angular.z)):
+        return 'nan'
+    if msg.header.frame_id != expected_frame:
+        return 'frame'
+    if timeout_s > 0.0 and (now_ns - stamp_to_ns(msg.header.stamp)) * 1e-9 > timeout_s:
+        return 'stale'
+    return ''
+
+
+class DrmpcController(DobNode):
+    def __init__(self):
+        super().__init__('drmpc_controller')
+        p = self.p = declare_parameters(self, PARAMS)
+        self.delta = p['control_period']
+        try:
+            self.observer = make_wmr_observer(p['observer.type'], self.delta, p['observer.dob1_gain'],
+                                              p['observer.dob2_frequencies'], p['observer.dob2_poles'])
+            self.mpc = DisturbanceRejectionMPC(self.mpc_params(p))
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from None
+
+        self.odom = None
+        self.leader = None
+        self.prev = None            # (xi, cmd, stamp_ns) of the last tick that ran the observer
+        self.need_reset = True
+        self.last_estimate = None   # observer estimate state at the last good tick (for re-init)
+        self.tick_count = 0
+        self.input_error = 'missing'
+        self.rejected = {'missing': 0, 'nan': 0, 'frame': 0, 'stale': 0}
+        self.fallbacks = {'shifted_plan': 0, 'relaxed': 0, 'stop': 0, 'exception': 0}
+        self.solver_failures = 0
+        self.projected = 0
+        self.feasibility_active = False
+        self.solve_times = deque(maxlen=2000)
+        self.stats = LoopStats(self.delta)
+
+        self.create_subscription(Odometry, ROBOT_ODOM, self.on_odom, reliable_qos(10))
+        self.create_subscription(Odometry, LEADER_ODOM, self.on_leader, reliable_qos(10))
+        self.pub_cmd = self.create_counted_publisher(TwistStamped, CMD_VEL, reliable_qos(100, latched_history=True))
+        self.pub_est = self.create_counted_publisher(TwistStamped, DISTURBANCE_ESTIMATE,
+                                                     reliable_qos(100, latched_history=True))
+        self.pub_status = self.create_counted_publisher(DiagnosticArray, MPC_STATUS,
+                                                        reliable_qos(100, latched_history=True))
+        self.pub_plan = self.create_counted_publisher(Path, PLAN, reliable_qos(10))
+        self.cmd_msg = TwistStamped()
+        self.cmd_msg.header.frame_id = 'base_link'
+        self.est_msg = TwistStamped()
+        self.est_msg.header.frame_id = 'base_link'
+        self.timer = self.create_timer(self.delta, self.tick)
+        self.get_logger().info(
+            f"DRMPC up: N={p['horizon_steps']} delta={self.delta} s observer={p['observer.type']} "
+            f'r={self.mpc.params.feasibility_r:.4f} epsilon={self.mpc.params.feasibility_epsilon:.4f}')
+
+    @staticmethod
+    def mpc_params(p):
+        return DrmpcParams(
+            sample_time=p['control_period'], horizon_steps=p['horizon_steps'], rho=p['rho'],
+            a=p['input_set.a'], b=p['input_set.b'], P=np.diag(p['weights.P']), Q=np.diag(p['weights.Q']),
+            terminal_weight=p['weights.terminal'], feasibility_enabled=p['feasibility.enabled'],
+            varrho=p['feasibility.varrho'], v_r_max=p['feasibility.v_r_max'], k1=p['feasibility.k1'],
+            k2=p['feasibility.k2'], epsilon_fraction=p['feasibility.epsilon_fraction'],
+            solver=p['solver.name'], max_iter=p['solver.max_iter'],
+            time_budget_fraction=p['solver.time_budget_fraction'])
+
+    def on_odom(self, msg):
+        self.odom = msg
+
+    def on_leader(self, msg):
+        self.leader = msg
+
+    # ------------------------------------------------------------------ tick
+    def tick(self):
+        start = monotonic_s()
+        now_ns = self.now_ns()
+        self.stats.tick_start(now_ns * 1e-9)
+        self.tick_count += 1
+        timeout = self.p['odom_timeout_s']
+        why = _odom_problem(self.odom, self.p['expected_frame'], now_ns, timeout)
+        if not why:
+            why = _odom_problem(self.leader, self.p['expected_frame'], now_ns, timeout)
+            why = f'leader_{why}' if why else ''
+        if why:
+            self.reject(why, now_ns)
+        else:
+            self.control(now_ns)
+        self.stats.tick_end(monotonic_s() - start)
+
+    def reject(self, why, now_ns):
+        key = why.replace('leader_', '')
+        self.rejected[key] += 1
+        if why != self.input_error:
+            self.get_logger().error(f'input rejected ({why}): sending zero velocity')
+        else:
+            self.get_logger().error(f'input rejected ({why}): zero velocity', throttle_duration_sec=2.0)
+        self.input_error = why
+        self.need_reset = True  # the observer restarts from its last estimate when input returns
+        self.publish_cmd(now_ns, 0.0, 0.0)
+        self.publish_status(now_ns, input_ok=False, input_error=why, observer_event='none')
+
+    def control(self, now_ns):
+        if self.input_error:
+            self.get_logger().info(f'input ok again (was {self.input_error})')
+        self.input_error = ''
+        odom, leader = self.odom, self.leader
+        stamp_ns = stamp_to_ns(odom.header.stamp)
+        pose = odom.pose.pose
+        xi = np.array([pose.position.x, pose.position.y, quaternion_to_yaw(pose.orientation)])
+        obs = self.observer
+        dt = 0.0
+        if self.need_reset or self.prev is None:
+            obs.reset(xi, self.last_estimate)
+            event = 'reset'
+            self.need_reset = False
+        else:
+            prev_xi, prev_cmd, prev_stamp = self.prev
+            dt = (stamp_ns - prev_stamp) * 1e-9
+            obs.advance(prev_xi, prev_cmd, dt)
+            event = 'advance'
+        d_hat = obs.estimate(xi)
+        self.last_estimate = obs.estimate_state(xi)
+
+        lp = leader.pose.pose
+        xi_r = np.array([lp.position.x, lp.position.y, quaternion_to_yaw(lp.orientation)])
+        u_r = np.array([leader.twist.twist.linear.x, leader.twist.twist.angular.z])
+        p_rf, theta_rf = tracking_error(xi_r, xi)
+        try:
+            res = self.mpc.solve(p_rf, theta_rf, u_r, d_hat)
+        except Exception as exc:  # noqa: BLE001  (a solver crash must stop the robot, not the node)
+            self.fallbacks['exception'] += 1
+            self.get_logger().error(f'MPC raised {type(exc).__name__}: {exc}; stopping',
+                                    throttle_duration_sec=2.0)
+            res = None
+        if res is None:
+            cmd = np.zeros(2)
+            fields = dict(u_tilde_v=0.0, u_tilde_w=0.0, solve_time_s=float('nan'), success='false',
+                          solver_status='exception', fallback='stop', feasibility_active=str(self.feasibility_active).lower(),
+                          iterations=0, projected='false')
+        else:
+            cmd = res.command
+            if not res.success:
+                self.solver_failures += 1
+            if res.fallback != 'none':
+                self.fallbacks[res.fallback] += 1
+                self.get_logger().warn(f'MPC fallback {res.fallback} ({res.status})', throttle_duration_sec=2.0)
+            if res.feasibility_active and not self.feasibility_active:
+                self.get_logger().info('feasibility-guarantee constraints now active')
+            self.feasibility_active = res.feasibility_active
+            self.projected += int(res.projected)
+            self.solve_times.append(res.solve_time_s)
+            fields = dict(u_tilde_v=float(res.u_tilde0[0]), u_tilde_w=float(res.u_tilde0[1]),
+                          solve_time_s=float(res.solve_time_s), success=str(res.success).lower(),
+                          solver_status=res.status, fallback=res.fallback,
+                          feasibility_active=str(res.feasibility_active).lower(), iterations=int(res.iterations),
+                          projected=str(res.projected).lower())
+        self.publish_cmd(now_ns, float(cmd[0]), float(cmd[1]))
+        self.est_msg.header.stamp = odom.header.stamp
+        self.est_msg.twist.linear.x = float(d_hat)
+        self.pub_est(self.est_msg)
+        self.publish_status(now_ns, input_ok=True, input_error='', observer_event=event, observer_dt=dt,
+                            odom_stamp_ns=stamp_ns, d_hat=float(d_hat), **fields)
+        self.prev = (xi, np.array(cmd, dtype=float), stamp_ns)
+        if res is not None and self.p['publish_plan']:
+            self.publish_plan(now_ns, xi, res.predicted_p_rf, xi_r)
+
+    # ------------------------------------------------------------ publishing
+    def publish_cmd(self, now_ns, v, w):
+        self.cmd_msg.header.stamp = ns_to_stamp(now_ns)
+        self.cmd_msg.twist.linear.x, self.cmd_msg.twist.angular.z = v, w
+        self.pub_cmd(self.cmd_msg)
+
+    def publish_status(self, now_ns, **values):
+        values = {'tick': self.tick_count, **values}
+        for k in ('cmd_v', 'cmd_w'):
+            values.setdefault(k, 0.0)
+        values['cmd_v'], values['cmd_w'] = self.cmd_msg.twist.linear.x, self.cmd_msg.twist.angular.z
+        msg = DiagnosticArray()
+        msg.header.stamp = ns_to_stamp(now_ns)
+        msg.status = [DiagnosticStatus(level=DiagnosticStatus.OK if values['input_ok'] else DiagnosticStatus.ERROR,
+                                       name=MPC_STATUS_NAME, message=values.get('fallback', 'bad_input'),
+                                       hardware_id='dob_control_ros',
+                                       values=key_values({k: (str(v).lower() if isinstance(v, bool) else v)
+                                                          for k, v in values.items()}))]
+        self.pub_status(msg)
+
+    def publish_plan(self, now_ns, xi, p_rf_pred, xi_r):
+        # The plan is predicted in the follower frame at the current heading; draw it in the odom
+        # frame as the leader position minus the predicted error, rotated back (for Foxglove).
+        path = Path()
+        path.header.stamp = ns_to_stamp(now_ns)
+        path.header.frame_id = self.p['expected_frame']
+        c, s = math.cos(xi[2]), math.sin(xi[2])
+        poses = []
+        for e in np.asarray(p_rf_pred)[::4]:
+            ps = PoseStamped()
+            ps.header = path.header
+            ps.pose.position.x = float(xi_r[0] - (c * e[0] - s * e[1]))
+            ps.pose.position.y = float(xi_r[1] - (s * e[0] + c * e[1]))
+            ps.pose.orientation.w = 1.0
+            poses.append(ps)
+        path.poses = poses
+        self.pub_plan(path)
+
+    def health(self):
+        s = self.stats.summary()
+        s.update({f'solve_{k}': v for k, v in percentiles_ms(self.solve_times).items()})
+        s.update({f'rejected_{k}': v for k, v in self.rejected.items()})
+        s.update({f'fallback_{k}': v for k, v in self.fallbacks.items()})
+        s.update(solver_failures=self.solver_failures, projected=self.projected,
+                 feasibility_active=self.feasibility_active, observer=self.p['observer.type'])
+        if self.input_error:
+            return DiagnosticStatus.ERROR, f'input rejected: {self.input_error}; zero velocity', s
+        return DiagnosticStatus.OK, 'tracking', s
+
+
+def main(args=None):
+    run_node(DrmpcController, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,167 @@
+"""Simulated wheeled mobile robot (seed 000): unicycle head point at offset rho, velocity
+disturbance d_v entering through B2(theta) = [cos, sin, 0]^T. The true parameters and the true
+disturbance live here, not in the controller.
+
+Each tick (step_period, the seed's Simulink step: delta or delta/5) the plant integrates the
+kinematics over the wall-clock time since the last tick with RK4 substeps, holding the latest
+command (zero-order hold), then publishes the head-point odometry and the disturbance it applied.
+"""
+import math
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import Odometry
+
+from dob_control_ros.models.disturbances import (BandLimitedNoise, HarmonicDisturbance,
+                                                 SmoothSquareDisturbance, SumDisturbance)
+from dob_control_ros.models.unicycle import follower_rate, rk4_step, wrap_angle
+from dob_control_ros.nodes.common import (DobNode, LoopStats, Param, ParameterError, declare_parameters, monotonic_s,
+                                          ns_to_stamp, reliable_qos, run_node, stamp_to_ns,
+                                          yaw_to_quaternion)
+from dob_control_ros.wmr_interface import CMD_VEL, ODOM_FRAME, ROBOT_ODOM, TRUE_DISTURBANCE
+
+
+PARAMS = [
+    Param('rho', 0.2, 'true head-point offset ahead of the wheel axle', 'm', 0.01, 2.0),
+    Param('step_period', 0.05, 'plant step and publish period (seed: delta = 0.05 or delta/5 = 0.01)', 's',
+          0.001, 1.0),
+    Param('integration_substeps', 10, 'RK4 substeps per plant step', '', 1, 1000),
+    Param('initial_pose', [-0.6, -0.8, 0.0], 'initial head-point pose [x, y, theta]', 'm, m, rad',
+          -1e3, 1e3, length=3),
+    Param('cmd_timeout_s', 0.5, 'a command older than this is not applied (zero velocity); 0 = off', 's',
+          0.0, 10.0),
+    Param('max_step_s', 0.25, 'longest interval integrated in one tick after a stall', 's', 0.001, 5.0),
+    Param('frame_id', ODOM_FRAME, 'odometry frame'),
+    Param('child_frame_id', 'head_point', 'frame of the published point'),
+    Param('disturbance.harmonic_amplitudes', [0.2, 0.1], 'amplitudes A_i of sum A_i sin(c_i t + phi_i)',
+          'm/s', -10.0, 10.0),
+    Param('disturbance.harmonic_frequencies', [1.0, 2.0], 'frequencies c_i', 'rad/s', 0.0, 1e3),
+    Param('disturbance.harmonic_phases', [0.0, 0.5], 'phases phi_i', 'rad', -10.0, 10.0),
+    Param('disturbance.unknown_amplitude', 0.0, 'amplitude of the smooth square wave (no known frequency)',
+          'm/s', -10.0, 10.0),
+    Param('disturbance.unknown_period', 7.0, 'period of the smooth square wave', 's', 0.01, 1e4),
+    Param('disturbance.noise_std', 0.0, 'std of the band-limited Gaussian noise', 'm/s', 0.0, 10.0),
+    Param('disturbance.noise_bandwidth_hz', 0.5, 'noise low-pass cut-off', 'Hz', 0.001, 50.0),
+    Param('disturbance.noise_bound', 0.3, 'noise clipped to +/- this', 'm/s', 0.0, 10.0),
+    Param('disturbance.noise_seed', 1, 'noise generator seed (runs are reproducible)', '', 0, 2**31 - 1),
+]
+
+
+def make_disturbance(p):
+    amps, freqs, phases = (p['disturbance.harmonic_amplitudes'], p['disturbance.harmonic_frequencies'],
+                           p['disturbance.harmonic_phases'])
+    if not (len(amps) == len(freqs) == len(phases)):
+        raise ValueError('disturbance.harmonic_amplitudes, _frequencies and _phases must have equal lengths')
+    parts = [HarmonicDisturbance(amps, freqs, phases)]
+    if p['disturbance.unknown_amplitude'] != 0.0:
+        parts.append(SmoothSquareDisturbance(p['disturbance.unknown_amplitude'], p['disturbance.unknown_period']))
+    if p['disturbance.noise_std'] > 0.0:
+        parts.append(BandLimitedNoise(p['disturbance.noise_std'], p['disturbance.noise_bandwidth_hz'],
+                                      p['disturbance.noise_bound'], p['disturbance.noise_seed']))
+    return SumDisturbance(parts)
+
+
+class WmrPlant(DobNode):
+    def __init__(self):
+        super().__init__('wmr_plant')
+        self.p = declare_parameters(self, PARAMS)
+        try:
+            self.disturbance = make_disturbance(self.p)
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from None
+        self.rho = self.p['rho']
+        self.xi = np.array(self.p['initial_pose'], dtype=float)
+        self.cmd = np.zeros(2)
+        self.cmd_stamp_ns = None
+        self.applied = np.zeros(2)
+        self.rejected = {'nan': 0, 'stale': 0}
+        self.cmd_state = 'waiting'
+        self.stats = LoopStats(self.p['step_period'])
+
+        self.pub_odom = self.create_counted_publisher(Odometry, ROBOT_ODOM, reliable_qos(200, latched_history=True))
+        self.pub_dist = self.create_counted_publisher(TwistStamped, TRUE_DISTURBANCE,
+                                                      reliable_qos(200, latched_history=True))
+        self.create_subscription(TwistStamped, CMD_VEL, self.on_cmd, reliable_qos(10))
+        self.t0_ns = self.now_ns()
+        self.last_ns = self.t0_ns
+        self.odom = Odometry()
+        self.odom.header.frame_id = self.p['frame_id']
+        self.odom.child_frame_id = self.p['child_frame_id']
+        self.dist_msg = TwistStamped()
+        self.dist_msg.header.frame_id = self.p['child_frame_id']
+        self.timer = self.create_timer(self.p['step_period'], self.step)
+        self.publish_state(self.t0_ns)
+        self.get_logger().info(f"plant up: step {self.p['step_period']} s x {self.p['integration_substeps']} "
+                               f"RK4 substeps, disturbance bound {self.disturbance.bound:.3f} m/s")
+
+    def on_cmd(self, msg):
+        v, w = msg.twist.linear.x, msg.twist.angular.z
+        if not (math.isfinite(v) and math.isfinite(w)):
+            self.rejected['nan'] += 1
+            self.cmd[:] = 0.0  # never apply a non-finite command; brake instead
+            self.cmd_state = 'rejected non-finite command'
+            self.get_logger().error('non-finite /cmd_vel rejected, braking', throttle_duration_sec=1.0)
+            return
+        self.cmd[0], self.cmd[1] = v, w
+        self.cmd_stamp_ns = stamp_to_ns(msg.header.stamp)
+        self.cmd_state = 'ok'
+
+    def command_to_apply(self, now_ns):
+        timeout = self.p['cmd_timeout_s']
+        if self.cmd_stamp_ns is None:
+            return np.zeros(2)
+        if timeout > 0.0 and (now_ns - self.cmd_stamp_ns) * 1e-9 > timeout:
+            if self.cmd_state != 'stale':
+                self.rejected['stale'] += 1
+                self.cmd_state = 'stale'
+                self.get_logger().warn(f'/cmd_vel older than {timeout} s: braking', throttle_duration_sec=1.0)
+            return np.zeros(2)
+        return self.cmd
+
+    def step(self):
+        start = monotonic_s()
+        now_ns = self.now_ns()
+        self.stats.tick_start(now_ns * 1e-9)
+        dt_total = min((now_ns - self.last_ns) * 1e-9, self.p['max_step_s'])
+        u = self.command_to_apply(now_ns).copy()
+        n = self.p['integration_substeps']
+        h = dt_total / n
+        t = (self.last_ns - self.t0_ns) * 1e-9
+        for i in range(n):
+            d = self.disturbance(t + (i + 0.5) * h)  # midpoint sample of d over the substep
+            self.xi = rk4_step(follower_rate, self.xi, h, u, d, self.rho)
+        self.xi[2] = wrap_angle(self.xi[2])
+        self.applied = u
+        self.last_ns = now_ns
+        self.publish_state(now_ns)
+        self.stats.tick_end(monotonic_s() - start)
+
+    def publish_state(self, now_ns):
+        stamp = ns_to_stamp(now_ns)
+        o = self.odom
+        o.header.stamp = stamp
+        o.pose.pose.position.x, o.pose.pose.position.y = float(self.xi[0]), float(self.xi[1])
+        qx, qy, qz, qw = yaw_to_quaternion(self.xi[2])
+        o.pose.pose.orientation.x, o.pose.pose.orientation.y = qx, qy
+        o.pose.pose.orientation.z, o.pose.pose.orientation.w = qz, qw
+        o.twist.twist.linear.x, o.twist.twist.angular.z = float(self.applied[0]), float(self.applied[1])
+        self.pub_odom(o)
+        self.dist_msg.header.stamp = stamp
+        self.dist_msg.twist.linear.x = self.disturbance((now_ns - self.t0_ns) * 1e-9)
+        self.pub_dist(self.dist_msg)
+
+    def health(self):
+        s = self.stats.summary()
+        s.update({f'rejected_{k}': v for k, v in self.rejected.items()})
+        s['command'] = self.cmd_state
+        level = DiagnosticStatus.OK if self.cmd_state in ('ok', 'waiting') else DiagnosticStatus.WARN
+        return level, f'command {self.cmd_state}', s
+
+
+def main(args=None):
+    run_node(WmrPlant, args)
+
+
+if __name__ == '__main__':
+    main()
