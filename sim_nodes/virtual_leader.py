@@ -4,7 +4,7 @@ import numpy as np
 from nav_msgs.msg import Odometry
 
 from dob_control_ros.models.unicycle import leader_closed_form
-from dob_control_ros.nodes.common import (DobNode, LoopStats, Param, declare_parameters, monotonic_s,
+from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, Param, declare_parameters, monotonic_s,
                                           ns_to_stamp, reliable_qos, run_node, yaw_to_quaternion)
 from dob_control_ros.wmr_interface import LEADER_ODOM, ODOM_FRAME
 
@@ -24,7 +24,7 @@ class VirtualLeader(DobNode):
         self.xi0 = np.array(self.p['initial_pose'], dtype=float)
         self.u_r = np.array([self.p['v_r'], self.p['w_r']])
         self.stats = LoopStats(self.p['publish_period'])
-        self.pub = self.create_counted_publisher(Odometry, LEADER_ODOM, reliable_qos(200, latched_history=True))
+        self.pub = self.create_counted_publisher(Odometry, LEADER_ODOM, reliable_qos(LATCHED_DEPTH, latched_history=True))
         self.msg = Odometry()
         self.msg.header.frame_id = self.p['frame_id']
         self.msg.child_frame_id = 'leader'

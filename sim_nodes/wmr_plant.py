@@ -16,7 +16,7 @@ from nav_msgs.msg import Odometry
 from dob_control_ros.models.disturbances import (BandLimitedNoise, HarmonicDisturbance,
                                                  SmoothSquareDisturbance, SumDisturbance)
 from dob_control_ros.models.unicycle import follower_rate, rk4_step, wrap_angle
-from dob_control_ros.nodes.common import (DobNode, LoopStats, Param, ParameterError, declare_parameters, monotonic_s,
+from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, Param, ParameterError, declare_parameters, monotonic_s,
                                           ns_to_stamp, reliable_qos, run_node, stamp_to_ns,
                                           yaw_to_quaternion)
 from dob_control_ros.wmr_interface import CMD_VEL, ODOM_FRAME, ROBOT_ODOM, TRUE_DISTURBANCE
@@ -79,9 +79,9 @@ class WmrPlant(DobNode):
         self.cmd_state = 'waiting'
         self.stats = LoopStats(self.p['step_period'])
 
-        self.pub_odom = self.create_counted_publisher(Odometry, ROBOT_ODOM, reliable_qos(200, latched_history=True))
+        self.pub_odom = self.create_counted_publisher(Odometry, ROBOT_ODOM, reliable_qos(LATCHED_DEPTH, latched_history=True))
         self.pub_dist = self.create_counted_publisher(TwistStamped, TRUE_DISTURBANCE,
-                                                      reliable_qos(200, latched_history=True))
+                                                      reliable_qos(LATCHED_DEPTH, latched_history=True))
         self.create_subscription(TwistStamped, CMD_VEL, self.on_cmd, reliable_qos(10))
         self.t0_ns = self.now_ns()
         self.last_ns = self.t0_ns

@@ -112,6 +112,11 @@ def declare_parameters(node, params: Sequence[Param]) -> dict:
     return out
 
 
+# History kept by publishers of recorded topics for a recorder that discovers them late: 10 s at
+# 100 Hz (DDS discovery under start-up load was measured at up to ~4 s here).
+LATCHED_DEPTH = 1000
+
+
 def reliable_qos(depth=10, latched_history=False):
     """Our publishers: reliable; with ``latched_history`` transient-local so a recorder that
     discovers the topic a little late still receives the first messages (rosbag2 does the same)."""

@@ -20,7 +20,7 @@ from nav_msgs.msg import Odometry, Path
 
 from dob_control_ros.controllers.drmpc import SOLVERS, DisturbanceRejectionMPC, DrmpcParams
 from dob_control_ros.models.unicycle import tracking_error
-from dob_control_ros.nodes.common import (DobNode, LoopStats, Param, ParameterError, declare_parameters,
+from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, Param, ParameterError, declare_parameters,
                                           key_values, monotonic_s, ns_to_stamp, percentiles_ms,
                                           quaternion_to_yaw, reliable_qos, run_node, stamp_to_ns,
                                           yaw_to_quaternion)
@@ -108,11 +108,11 @@ class DrmpcController(DobNode):
 
         self.create_subscription(Odometry, ROBOT_ODOM, self.on_odom, reliable_qos(10))
         self.create_subscription(Odometry, LEADER_ODOM, self.on_leader, reliable_qos(10))
-        self.pub_cmd = self.create_counted_publisher(TwistStamped, CMD_VEL, reliable_qos(100, latched_history=True))
+        self.pub_cmd = self.create_counted_publisher(TwistStamped, CMD_VEL, reliable_qos(LATCHED_DEPTH, latched_history=True))
         self.pub_est = self.create_counted_publisher(TwistStamped, DISTURBANCE_ESTIMATE,
-                                                     reliable_qos(100, latched_history=True))
+                                                     reliable_qos(LATCHED_DEPTH, latched_history=True))
         self.pub_status = self.create_counted_publisher(DiagnosticArray, MPC_STATUS,
-                                                        reliable_qos(100, latched_history=True))
+                                                        reliable_qos(LATCHED_DEPTH, latched_history=True))
         self.pub_plan = self.create_counted_publisher(Path, PLAN, reliable_qos(10))
         self.cmd_msg = TwistStamped()
         self.cmd_msg.header.frame_id = 'base_link'

@@ -1,0 +1,211 @@
+"""``bag_player``: replays a recorded rosbag2/MCAP bag onto live topics.
+
+Our replacement for ``ros2 bag play``. Messages are published as the recorded CDR bytes
+(``Publisher.publish(bytes)`` publishes serialized data in rclpy), released at their recorded
+log times divided by ``rate``. Bags cut short by a killed recorder play up to their last
+complete chunk.
+
+Parameters:
+  bag                     bag folder or .mcap file (required)
+  rate                    playback speed factor (2.0 = twice as fast)
+  topics                  topics to play; empty = all
+  start_offset_s          skip this much of the bag's beginning (bag time)
+  loop                    start again at the end instead of exiting
+  wait_for_subscribers_s  before starting, wait up to this long until every topic has a
+                          subscriber (0 = start at once; messages sent before discovery are lost)
+
+QoS of the publishers: RELIABLE + TRANSIENT_LOCAL, KEEP_LAST depth 1000. That offer satisfies any
+subscriber request (reliable or best-effort, volatile or transient-local), like our own nodes'.
+
+Exit 0 at the end of the bag (unless ``loop``) and on SIGINT/SIGTERM, 2 for a bad parameter.
+Last stdout line: ``{"played": {topic: count}}``.
+"""
+import json
+import math
+import sys
+import time
+from typing import Iterable, List, Tuple
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.duration import Duration
+from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from dob_control_ros.bag.reader import read_raw
+from dob_control_ros.nodes.recorder_node import message_class
+
+EXIT_BAD_PARAMETER = 2
+PUBLISHER_DEPTH = 1000
+LOOP_GAP_S = 0.1   # pause between the end of the bag and its restart when looping
+
+
+class PlayerParameterError(ValueError):
+    """A parameter the player cannot run with (the message names it and what is allowed)."""
+
+
+def playback_schedule(messages: Iterable, rate: float,
+                      start_offset: float = 0.0) -> List[Tuple[float, object]]:
+    """When to publish each message: ``[(seconds after playback start, message), ...]``.
+
+    ``messages`` are items with a ``log_time_ns`` attribute (e.g. ``RawMessage``). They are put in
+    log-time order (stable for equal times); bag time starts at the first message's log time plus
+    ``start_offset`` seconds, earlier messages are skipped, and bag time runs ``rate`` times as
+    fast as wall time, so a message at bag time t is released at (t - t0) / rate.
+    """
+    if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0.0):
+        raise ValueError(f'rate must be a finite number > 0, got {rate!r}')
+    if not (math.isfinite(start_offset) and start_offset >= 0.0):
+        raise ValueError(f'start_offset must be >= 0 s, got {start_offset!r}')
+    ordered = sorted(messages, key=lambda m: m.log_time_ns)
+    if not ordered:
+        return []
+    t0 = ordered[0].log_time_ns + round(start_offset * 1e9)
+    return [((m.log_time_ns - t0) * 1e-9 / rate, m) for m in ordered if m.log_time_ns >= t0]
+
+
+class BagPlayer(Node):
+
+    def __init__(self):
+        super().__init__('bag_player')
+        self.bag = self._declare('bag', '', 'bag folder or .mcap file to play')
+        self.rate = self._declare('rate', 1.0, 'playback speed factor (2.0 = twice as fast)',
+                                  low=0.001, high=1000.0)
+        self.topics = self._declare_string_array('topics', 'topics to play; empty = all recorded topics')
+        self.start_offset_s = self._declare('start_offset_s', 0.0, 'skip this much of the start of the '
+                                            'bag [s, bag time]', low=0.0, high=1e9)
+        self.loop = self._declare('loop', False, 'restart at the end of the bag instead of exiting')
+        self.wait_for_subscribers_s = self._declare(
+            'wait_for_subscribers_s', 0.0, 'before playing, wait up to this long until every topic '
+            'has a subscriber; 0 = start at once [s]', low=0.0, high=600.0)
+        if not self.bag:
+            raise PlayerParameterError("parameter 'bag' is required: the bag folder or .mcap file to play")
+        try:
+            messages, info = read_raw(self.bag, self.topics or None)
+        except (OSError, ValueError) as exc:
+            raise PlayerParameterError(f"parameter 'bag' = {self.bag!r}: {exc}") from None
+        if not info.complete:
+            self.get_logger().warning(f'bag is incomplete ({info.error}); playing the '
+                                      f'{info.message_count} messages recovered')
+        missing = [t for t in self.topics if t not in info.counts]
+        if missing:
+            self.get_logger().warning(f'topics not in the bag: {missing}')
+        self.schedule = playback_schedule(messages, self.rate, self.start_offset_s)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=PUBLISHER_DEPTH,
+                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.publishers_by_topic = {}
+        for topic, type_name in sorted({(m.topic, m.type_name) for _, m in self.schedule}):
+            try:
+                self.publishers_by_topic[topic] = self.create_publisher(message_class(type_name), topic, qos)
+            except Exception as exc:  # noqa: BLE001  (type not installed here)
+                self.get_logger().error(f"cannot play '{topic}' ({type_name}): {exc}")
+        self.played = {topic: 0 for topic in self.publishers_by_topic}
+        span = self.schedule[-1][0] if self.schedule else 0.0
+        self.get_logger().info(f'playing {len(self.schedule)} messages on {len(self.publishers_by_topic)} '
+                               f'topics over {span:.3f} s (rate {self.rate:g})')
+
+    def _declare(self, name, default, description, low=None, high=None):
+        descriptor = ParameterDescriptor(description=description)
+        if low is not None:
+            descriptor.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
+            descriptor.additional_constraints = f'allowed: [{low:g}, {high:g}]'
+        try:
+            return self.declare_parameter(name, default, descriptor).value
+        except InvalidParameterTypeException:
+            kind = type(default).__name__
+            raise PlayerParameterError(
+                f"parameter '{name}' must be a {kind} like {default!r} (write 1.0, not 1, for doubles)"
+                f" ({description})") from None
+        except Exception as exc:  # noqa: BLE001  (out of range: say which parameter)
+            raise PlayerParameterError(f"parameter '{name}': {exc} ({description})") from None
+
+    def _declare_string_array(self, name, description):
+        # Declared by type: an empty-list default has no type, and '[]' leaves it uninitialized.
+        try:
+            value = self.declare_parameter(name, Parameter.Type.STRING_ARRAY,
+                                           ParameterDescriptor(description=description)).value
+        except ParameterUninitializedException:
+            return []
+        except Exception as exc:  # noqa: BLE001
+            raise PlayerParameterError(f"parameter '{name}' must be a string array: {exc}") from None
+        return list(value or [])
+
+    # ------------------------------------------------------------------ playback
+    def _sleep_until(self, executor, target):
+        """Spin (so shutdown and services are handled) until monotonic time ``target``."""
+        while True:
+            remaining = target - time.monotonic()
+            if remaining <= 0.0:
+                return
+            executor.spin_once(timeout_sec=min(remaining, 0.1))
+
+    def wait_for_subscribers(self, executor):
+        if self.wait_for_subscribers_s <= 0.0:
+            return
+        deadline = time.monotonic() + self.wait_for_subscribers_s
+        while time.monotonic() < deadline:
+            if all(p.get_subscription_count() > 0 for p in self.publishers_by_topic.values()):
+                # Matching is seen by the writer first; give the reader side a moment too.
+                self._sleep_until(executor, time.monotonic() + 0.2)
+                return
+            self._sleep_until(executor, time.monotonic() + 0.05)
+        lonely = [t for t, p in self.publishers_by_topic.items() if p.get_subscription_count() == 0]
+        self.get_logger().warning(
+            f'no subscriber after {self.wait_for_subscribers_s:g} s on {lonely}; playing anyway')
+
+    def play(self, executor):
+        """Play the bag once (or forever with ``loop``)."""
+        while True:
+            start = time.monotonic()
+            for offset, msg in self.schedule:
+                self._sleep_until(executor, start + offset)
+                publisher = self.publishers_by_topic.get(msg.topic)
+                if publisher is not None:
+                    publisher.publish(msg.data)   # bytes: published as serialized CDR
+                    self.played[msg.topic] += 1
+            if not self.loop or not self.schedule:
+                return
+            self._sleep_until(executor, time.monotonic() + LOOP_GAP_S)
+
+    def flush(self, timeout_s=2.0):
+        """Wait until reliable subscribers have acknowledged everything (so exiting loses nothing)."""
+        for publisher in self.publishers_by_topic.values():
+            try:
+                publisher.wait_for_all_acked(Duration(seconds=timeout_s))
+            except Exception:  # noqa: BLE001  (best effort on the way out)
+                pass
+
+
+def main(args=None):
+    # rclpy's own SIGINT/SIGTERM handling is fine here: there is nothing to save on the way out.
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = None
+    code = 0
+    finished = False
+    try:
+        node = BagPlayer()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        node.wait_for_subscribers(executor)
+        node.play(executor)
+        finished = True
+    except PlayerParameterError as exc:
+        print(f'[bag_player] refusing to start: {exc}', file=sys.stderr, flush=True)
+        code = EXIT_BAD_PARAMETER
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            if finished and rclpy.ok():
+                node.flush()
+            print(json.dumps({'played': node.played}), flush=True)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    sys.exit(code)
+
+
+if __name__ == '__main__':
+    main()
