@@ -64,11 +64,12 @@ drmpc_controller:
       epsilon_fraction: 1.0   # epsilon = r
     observer:
       type: dob2
+      input: measured         # mean applied wheel input from odometry (see drmpc_controller.py)
       dob1_gain: 10.0         # 1/s; discrete pole 1 - delta L1 = 0.5, inside (0 < L1 < 2/delta = 40)
       dob2_frequencies: [1.0, 2.0]
       dob2_poles: [-2.0, -2.5, -3.0, -3.5]
     solver:
-      name: fatrop            # structure-exploiting interior point (see controllers/drmpc.py)
+      name: ipopt             # warm-started IPOPT, exact Hessian: p50 2.7 ms, p99 6.3 ms at N = 80 here
       max_iter: 100
       time_budget_fraction: 0.4   # per attempt; primary + relaxed retry stay within delta
     odom_timeout_s: 0.5

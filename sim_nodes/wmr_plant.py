@@ -3,8 +3,10 @@ disturbance d_v entering through B2(theta) = [cos, sin, 0]^T. The true parameter
 disturbance live here, not in the controller.
 
 Each tick (step_period, the seed's Simulink step: delta or delta/5) the plant integrates the
-kinematics over the wall-clock time since the last tick with RK4 substeps, holding the latest
-command (zero-order hold), then publishes the head-point odometry and the disturbance it applied.
+kinematics over the wall-clock time since the last tick with RK4 substeps and publishes the
+head-point odometry and the disturbance it applied. A command takes effect when it arrives
+(zero-order hold from its arrival); the odometry twist is the mean applied (v, w) since the
+previous sample, what wheel encoders measure (it excludes the disturbance).
 """
 import math
 
@@ -75,6 +77,9 @@ class WmrPlant(DobNode):
         self.cmd = np.zeros(2)
         self.cmd_stamp_ns = None
         self.applied = np.zeros(2)
+        self.applied_integral = np.zeros(2)
+        self.applied_time = 0.0
+        self.h_max = self.p['step_period'] / self.p['integration_substeps']
         self.rejected = {'nan': 0, 'stale': 0}
         self.cmd_state = 'waiting'
         self.stats = LoopStats(self.p['step_period'])
@@ -96,6 +101,9 @@ class WmrPlant(DobNode):
                                f"RK4 substeps, disturbance bound {self.disturbance.bound:.3f} m/s")
 
     def on_cmd(self, msg):
+        # Zero-order hold from the instant the command arrives: integrate up to now with the
+        # command held so far, then switch.
+        self.advance_to(self.now_ns())
         v, w = msg.twist.linear.x, msg.twist.angular.z
         if not (math.isfinite(v) and math.isfinite(w)):
             self.rejected['nan'] += 1
@@ -119,21 +127,35 @@ class WmrPlant(DobNode):
             return np.zeros(2)
         return self.cmd
 
-    def step(self):
-        start = monotonic_s()
-        now_ns = self.now_ns()
-        self.stats.tick_start(now_ns * 1e-9)
-        dt_total = min((now_ns - self.last_ns) * 1e-9, self.p['max_step_s'])
+    def advance_to(self, now_ns):
+        """Integrate from the last instant to now holding the current command (RK4 substeps of at
+        most step_period / integration_substeps); accumulate the applied input for odometry."""
+        dt_total = (now_ns - self.last_ns) * 1e-9
+        if dt_total <= 0.0:
+            return
+        dt_total = min(dt_total, self.p['max_step_s'])
         u = self.command_to_apply(now_ns).copy()
-        n = self.p['integration_substeps']
+        n = max(1, math.ceil(dt_total / self.h_max - 1e-9))
         h = dt_total / n
         t = (self.last_ns - self.t0_ns) * 1e-9
         for i in range(n):
             d = self.disturbance(t + (i + 0.5) * h)  # midpoint sample of d over the substep
             self.xi = rk4_step(follower_rate, self.xi, h, u, d, self.rho)
         self.xi[2] = wrap_angle(self.xi[2])
-        self.applied = u
+        self.applied_integral += dt_total * u
+        self.applied_time += dt_total
         self.last_ns = now_ns
+
+    def step(self):
+        start = monotonic_s()
+        now_ns = self.now_ns()
+        self.stats.tick_start(now_ns * 1e-9)
+        self.advance_to(now_ns)
+        # What wheel encoders report: the mean applied (v, w) since the previous odometry sample.
+        if self.applied_time > 0.0:
+            self.applied = self.applied_integral / self.applied_time
+        self.applied_integral = np.zeros(2)
+        self.applied_time = 0.0
         self.publish_state(now_ns)
         self.stats.tick_end(monotonic_s() - start)
 

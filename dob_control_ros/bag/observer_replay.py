@@ -27,7 +27,8 @@ At every control tick k (status ``tick`` = k, one DiagnosticStatus per tick on
                       ``d_hat = observer.estimate(xi)``. (DOB1: ``reset(xi, 0.0 if previous is
                       None else previous)``; DOB2: ``reset(xi, previous)``, None on the first
                       reset = zero state; none: ``reset(xi)``.)
-     * ``'advance'``: ``observer.advance(prev_xi, prev_cmd, observer_dt)``, then
+     * ``'advance'``: ``observer.advance(prev_xi, u, observer_dt)`` with u = (observer_u_v,
+       observer_u_w) when the status has them (observer.input = measured), else prev_cmd; then
                       ``d_hat = observer.estimate(xi)``; ``observer_dt`` (status key, float s)
                       is the dt actually used (the node computes it from the odom stamps).
      * ``'none'``:    no observer call, no estimate this tick (e.g. input rejected).
@@ -236,7 +237,10 @@ def replay_messages(msgs, params):
                     dt = parse_float(st['observer_dt'])
                 except (KeyError, ValueError) as exc:
                     raise ReplayError(f"tick {st.get('tick')}: bad observer_dt") from exc
-                observer.advance(prev_xi, prev_cmd, dt)
+                u = prev_cmd
+                if 'observer_u_v' in st:  # observer.input = measured: the input the node used
+                    u = (parse_float(st['observer_u_v']), parse_float(st['observer_u_w']))
+                observer.advance(prev_xi, u, dt)
             d_hat = float(observer.estimate(xi))
             previous = observer.estimate_state(xi)
             try:

@@ -19,7 +19,7 @@ from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry, Path
 
 from dob_control_ros.controllers.drmpc import SOLVERS, DisturbanceRejectionMPC, DrmpcParams
-from dob_control_ros.models.unicycle import tracking_error
+from dob_control_ros.models.unicycle import leader_closed_form, tracking_error
 from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, Param, ParameterError, declare_parameters,
                                           key_values, monotonic_s, ns_to_stamp, percentiles_ms,
                                           quaternion_to_yaw, reliable_qos, run_node, stamp_to_ns,
@@ -50,11 +50,14 @@ PARAMS = [
     Param('feasibility.k2', 1.0, 'terminal-controller gain k2 in r', '', 1e-6, 1e3),
     Param('feasibility.epsilon_fraction', 1.0, 'epsilon = fraction * r (seed: epsilon <= r)', '', 1e-6, 1.0),
     Param('observer.type', 'dob2', 'disturbance observer', choices=OBSERVER_KINDS),
+    Param('observer.input', 'measured', "input the observer integrates: 'measured' = mean wheel input "
+          "from odometry twists (robust to timer phase), 'commanded' = the last command (seed-literal)",
+          choices=('measured', 'commanded')),
     Param('observer.dob1_gain', 10.0, 'DOB1 gain L1 (0 < L1 < 2/delta)', '1/s', 0.0, 1e4),
     Param('observer.dob2_frequencies', [1.0, 2.0], 'DOB2 known harmonic frequencies c_i', 'rad/s', 0.0, 1e4),
     Param('observer.dob2_poles', [-2.0, -2.5, -3.0, -3.5], 'DOB2 continuous error poles (2 per frequency)',
           '1/s', -1e4, 0.0),
-    Param('solver.name', 'fatrop', 'NLP solver behind CasADi', choices=SOLVERS),
+    Param('solver.name', 'ipopt', 'NLP solver behind CasADi', choices=SOLVERS),
     Param('solver.max_iter', 100, 'NLP iteration limit', '', 1, 10000),
     Param('solver.time_budget_fraction', 0.4, 'time budget of one solve attempt as a fraction of control_period (two attempts at most)', '',
           0.05, 1.0),
@@ -92,6 +95,7 @@ class DrmpcController(DobNode):
             raise ParameterError(str(exc)) from None
 
         self.odom = None
+        self.odom_inputs = deque(maxlen=500)   # (stamp_ns, v, w) of recent odometry samples
         self.leader = None
         self.prev = None            # (xi, cmd, stamp_ns) of the last tick that ran the observer
         self.need_reset = True
@@ -113,7 +117,7 @@ class DrmpcController(DobNode):
                                                      reliable_qos(LATCHED_DEPTH, latched_history=True))
         self.pub_status = self.create_counted_publisher(DiagnosticArray, MPC_STATUS,
                                                         reliable_qos(LATCHED_DEPTH, latched_history=True))
-        self.pub_plan = self.create_counted_publisher(Path, PLAN, reliable_qos(10))
+        self.pub_plan = self.create_counted_publisher(Path, PLAN, reliable_qos(LATCHED_DEPTH // 10, latched_history=True))
         self.cmd_msg = TwistStamped()
         self.cmd_msg.header.frame_id = 'base_link'
         self.est_msg = TwistStamped()
@@ -136,6 +140,23 @@ class DrmpcController(DobNode):
 
     def on_odom(self, msg):
         self.odom = msg
+        t = msg.twist.twist
+        self.odom_inputs.append((stamp_to_ns(msg.header.stamp), t.linear.x, t.angular.z))
+
+    def measured_input(self, prev_stamp, stamp, fallback):
+        """Mean wheel input over (prev_stamp, stamp] from every odometry sample in between: each
+        sample's twist is the mean applied input since the sample before it (wmr_plant)."""
+        acc_v = acc_w = 0.0
+        last = prev_stamp
+        for s_ns, v, w in self.odom_inputs:
+            if prev_stamp < s_ns <= stamp:
+                acc_v += v * (s_ns - last)
+                acc_w += w * (s_ns - last)
+                last = s_ns
+        span = last - prev_stamp
+        if span <= 0 or not (math.isfinite(acc_v) and math.isfinite(acc_w)):
+            return np.asarray(fallback, dtype=float)
+        return np.array([acc_v / span, acc_w / span])
 
     def on_leader(self, msg):
         self.leader = msg
@@ -179,6 +200,7 @@ class DrmpcController(DobNode):
         xi = np.array([pose.position.x, pose.position.y, quaternion_to_yaw(pose.orientation)])
         obs = self.observer
         dt = 0.0
+        extra = {}
         if self.need_reset or self.prev is None:
             obs.reset(xi, self.last_estimate)
             event = 'reset'
@@ -186,7 +208,11 @@ class DrmpcController(DobNode):
         else:
             prev_xi, prev_cmd, prev_stamp = self.prev
             dt = (stamp_ns - prev_stamp) * 1e-9
-            obs.advance(prev_xi, prev_cmd, dt)
+            u_obs = prev_cmd
+            if self.p['observer.input'] == 'measured':
+                u_obs = self.measured_input(prev_stamp, stamp_ns, prev_cmd)
+                extra['observer_u_v'], extra['observer_u_w'] = float(u_obs[0]), float(u_obs[1])
+            obs.advance(prev_xi, u_obs, dt)
             event = 'advance'
         d_hat = obs.estimate(xi)
         self.last_estimate = obs.estimate_state(xi)
@@ -194,6 +220,9 @@ class DrmpcController(DobNode):
         lp = leader.pose.pose
         xi_r = np.array([lp.position.x, lp.position.y, quaternion_to_yaw(lp.orientation)])
         u_r = np.array([leader.twist.twist.linear.x, leader.twist.twist.angular.z])
+        # Compare leader and follower at the same instant: move the leader sample to the odometry
+        # stamp with its own model (constant u_r), as the MPC predicts it anyway.
+        xi_r = leader_closed_form(xi_r, u_r, (stamp_ns - stamp_to_ns(leader.header.stamp)) * 1e-9)
         p_rf, theta_rf = tracking_error(xi_r, xi)
         try:
             res = self.mpc.solve(p_rf, theta_rf, u_r, d_hat)
@@ -229,7 +258,7 @@ class DrmpcController(DobNode):
         self.est_msg.twist.linear.x = float(d_hat)
         self.pub_est(self.est_msg)
         self.publish_status(now_ns, input_ok=True, input_error='', observer_event=event, observer_dt=dt,
-                            odom_stamp_ns=stamp_ns, d_hat=float(d_hat), **fields)
+                            odom_stamp_ns=stamp_ns, d_hat=float(d_hat), **extra, **fields)
         self.prev = (xi, np.array(cmd, dtype=float), stamp_ns)
         if res is not None and self.p['publish_plan']:
             self.publish_plan(now_ns, xi, res.predicted_p_rf, xi_r)

@@ -1,0 +1,576 @@
+"""Disturbance-rejection MPC (DRMPC) of the wheeled mobile robot, seed 000. Pure CasADi/numpy.
+
+Model (seed 000, "Tracking" and "Discretization"; derived in models/unicycle.py): error state
+(p_rf, theta_rf) in the follower frame, forward-Euler steps of length delta,
+
+    p[k+1]        = p[k] + delta ([[0, w_k], [-w_k, 0]] p[k] + u_rf[k])
+    theta_rf[k+1] = theta_rf[k] + delta (w_r - w_k)
+    u_rf[k]       = [v_r cos theta_rf[k] - v_k,  v_r sin theta_rf[k] - rho w_k]
+
+with the leader input u_r = (v_r, w_r) held over the horizon and the MPC input u~_f[k] = (v_k, w_k)
+free of the disturbance (the compound execution removes it).
+
+    min  sum_{k=0}^{N-1} p[k]' P p[k] + u_rf[k]' Q u_rf[k]  +  terminal_weight ||p[N]||^2
+    s.t. u~_f[k] - [d_hat, 0] in U = {|u|/a + |w|/b <= 1}           (k = 0..N-1)
+         ||p[k]||^2 <= (r N / k)^2                                 (k = 1..N-1)
+         ||p[N]||^2 <= epsilon^2                                    (implies the k = N row, eps <= r)
+
+The diamond is written as two two-sided linear rows per k, -1 <= (v_k - d_hat)/a +- w_k/b <= 1,
+i.e. exactly the four linear inequalities +-(v_k - d_hat)/a +- w_k/b <= 1 (no fabs: see DESIGN.md).
+The feasibility rows are smooth squared norms. The executed command is the compound input
+u_f = u~_f*(0) - [d_hat, 0] (seed 000, "Compound Execution").
+
+Extension 1 of the seed (short horizons): the feasibility rows start switched off (upper bound +inf,
+same prebuilt solver, no rebuild); after every successful solve the predicted trajectory is checked
+against them and, the first time it satisfies them, they are switched on and stay on until reset().
+
+Solver (measured on this 2-core machine, closed loop of benchmarks/bench_drmpc.py; see the report and
+``SOLVER_NOTES`` below): multiple shooting, stage-ordered variables [x0, u0, x1, ..., xN], SX
+(expand), exact Hessian, solved by CasADi's ``fatrop`` (structure-exploiting interior point),
+warm-started from the shifted previous primal solution.
+Alternatives kept selectable through ``DrmpcParams.solver`` for the comparison.
+
+Fallbacks (each counted in MpcResult.fallback and in ``DisturbanceRejectionMPC.counters``).
+A solve "fails" when the solver reports failure (infeasible, iteration limit, ...), its wall time
+exceeds the time budget (time_budget_fraction * delta), or the solution is not finite or violates a
+constraint by more than ``check_tol``. Then, in order:
+  1. 'shifted_plan': the previous plan shifted by one step per tick since it was computed, if
+     some of it is left and every remaining step still satisfies the input constraint with the
+     current d_hat;
+  2. 'relaxed': the same problem without the feasibility rows, cold-started from the leader input
+     (the seed's fmincon retry); the activation flag is kept (the rows are used again next tick);
+  3. 'stop': zero velocity command (u~_f(0) = [d_hat, 0]).
+Finally the command is checked against the diamond; if solver tolerance puts it outside
+(|v|/a + |w|/b > 1) it is scaled onto the boundary and ``projected`` is set.
+"""
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import casadi as ca
+
+FALLBACKS = ('none', 'shifted_plan', 'relaxed', 'stop')
+SOLVERS = ('sqp_qrqp+ipopt', 'ipopt', 'sqp_qrqp', 'sqp_qpoases', 'sqp_osqp', 'fatrop')
+
+
+def _merge(base, extra):
+    out = dict(base)
+    for k, v in extra.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def feasibility_radius(a, varrho, v_r_max, k1=1.0, k2=1.0):
+    """Seed 000: r = (a - varrho)(1 - lambda_r) / sqrt(k1^2 + k2^2), lambda_r = sqrt(2)/a max|v_r|.
+
+    varrho bounds the disturbance-estimation error |d_v - d_hat| (the DOB's job), v_r_max the
+    leader speed, k1, k2 the gains of the local feedback law used in the seed's feasibility proof.
+    Needs 0 <= varrho < a and lambda_r < 1 (else no r > 0 exists).
+    """
+    a, varrho, v_r_max = float(a), float(varrho), abs(float(v_r_max))
+    if not a > 0.0:
+        raise ValueError(f'a must be > 0, got {a}')
+    if not 0.0 <= varrho < a:
+        raise ValueError(f'varrho must be in [0, a) = [0, {a:g}), got {varrho}')
+    lam = math.sqrt(2.0) / a * v_r_max
+    if not lam < 1.0:
+        raise ValueError(f'v_r_max must be < a/sqrt(2) = {a / math.sqrt(2.0):g} '
+                         f'(lambda_r = {lam:g} >= 1), got {v_r_max}')
+    kn = math.hypot(float(k1), float(k2))
+    if not kn > 0.0:
+        raise ValueError('k1, k2: at least one must be non-zero')
+    return (a - varrho) * (1.0 - lam) / kn
+
+
+@dataclass
+class DrmpcParams:
+    sample_time: float = 0.05          # delta [s]
+    horizon_steps: int = 80            # N
+    rho: float = 0.2                   # head-point offset [m]
+    a: float = 1.0                     # diamond |u|/a + |w|/b <= 1: speed bound [m/s]
+    b: float = 2.0                     # turn-rate bound [rad/s]
+    P: np.ndarray = field(default_factory=lambda: np.diag([10.0, 10.0]))
+    Q: np.ndarray = field(default_factory=lambda: np.diag([1.0, 1.0]))
+    terminal_weight: float = 0.5       # seed: + 1/2 ||p_rf(N)||^2
+    # Feasibility-guarantee constraints (seed 000). r, epsilon = None -> derived:
+    # r = feasibility_radius(a, varrho, v_r_max, k1, k2), epsilon = epsilon_fraction * r.
+    feasibility_enabled: bool = True
+    r: float = None
+    epsilon: float = None
+    varrho: float = 0.1
+    v_r_max: float = 0.3
+    k1: float = 1.0
+    k2: float = 1.0
+    epsilon_fraction: float = 1.0
+    # Solver.
+    solver: str = 'sqp_qrqp+ipopt'     # 'fast+robust' or a single solver, see SOLVERS
+    max_iter: int = 100                # robust (or single) solver
+    fast_max_iter: int = 15            # fast solver of a 'fast+robust' pair
+    max_shifted_steps: int = 5         # fallback (1) is used for at most this many ticks in a row
+    time_budget_fraction: float = 0.5  # per solve attempt, fraction of delta
+    tol: float = 1e-6
+    check_tol: float = 1e-5            # accepted constraint violation of a returned solution
+    solver_options: dict = None        # merged (recursively) into the robust solver's options
+    fast_solver_options: dict = None   # same for the fast solver
+
+    @property
+    def feasibility_r(self):
+        if self.r is not None:
+            return float(self.r)
+        return feasibility_radius(self.a, self.varrho, self.v_r_max, self.k1, self.k2)
+
+    @property
+    def feasibility_epsilon(self):
+        if self.epsilon is not None:
+            return float(self.epsilon)
+        return float(self.epsilon_fraction) * self.feasibility_r
+
+    @property
+    def time_budget_s(self):
+        return float(self.time_budget_fraction) * float(self.sample_time)
+
+    def validate(self):
+        def finite(name, lo=None, hi=None, lo_open=True, hi_open=False):
+            val = getattr(self, name)
+            try:
+                x = float(val)
+            except (TypeError, ValueError):
+                raise ValueError(f'{name} must be a number, got {val!r}') from None
+            ok = math.isfinite(x)
+            if lo is not None:
+                ok = ok and (x > lo if lo_open else x >= lo)
+            if hi is not None:
+                ok = ok and (x < hi if hi_open else x <= hi)
+            if not ok:
+                lb = '' if lo is None else (f'({lo:g}' if lo_open else f'[{lo:g}')
+                ub = '' if hi is None else (f'{hi:g})' if hi_open else f'{hi:g}]')
+                rng = f'{lb or "(-inf"}, {ub or "inf)"}'
+                raise ValueError(f'{name} must be finite and in {rng}, got {val!r}')
+            return x
+
+        finite('sample_time', 0.0)
+        n = self.horizon_steps
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f'horizon_steps must be an integer >= 1, got {n!r}')
+        finite('rho', 0.0)
+        finite('a', 0.0)
+        finite('b', 0.0)
+        finite('terminal_weight', 0.0, lo_open=False)
+        for name, pd in (('P', False), ('Q', True)):
+            M = np.asarray(getattr(self, name), dtype=float)
+            if M.shape != (2, 2) or not np.all(np.isfinite(M)):
+                raise ValueError(f'{name} must be a finite 2x2 matrix, got shape {M.shape}')
+            if not np.allclose(M, M.T, rtol=0.0, atol=1e-12 * max(1.0, np.abs(M).max())):
+                raise ValueError(f'{name} must be symmetric')
+            ev = np.linalg.eigvalsh(0.5 * (M + M.T)).min()
+            if pd and not ev > 0.0:
+                raise ValueError(f'{name} must be positive definite (min eigenvalue > 0), got {ev:g}')
+            if not pd and not ev >= 0.0:
+                raise ValueError(f'{name} must be positive semidefinite (min eigenvalue >= 0), '
+                                 f'got {ev:g}')
+        if not isinstance(self.feasibility_enabled, (bool, np.bool_)):
+            raise ValueError(f'feasibility_enabled must be a bool, got {self.feasibility_enabled!r}')
+        if self.r is None:
+            finite('varrho', 0.0, self.a, lo_open=False, hi_open=True)
+            finite('v_r_max', 0.0, self.a / math.sqrt(2.0), lo_open=False, hi_open=True)
+            finite('k1')
+            finite('k2')
+            if self.k1 == 0.0 and self.k2 == 0.0:
+                raise ValueError('k1, k2 must not both be 0')
+        else:
+            finite('r', 0.0)
+        r = self.feasibility_r
+        if self.epsilon is None:
+            finite('epsilon_fraction', 0.0, 1.0)
+        else:
+            finite('epsilon', 0.0, r)
+        if self.solver not in SOLVERS:
+            raise ValueError(f'solver must be one of {SOLVERS}, got {self.solver!r}')
+        for name, lo in (('max_iter', 1), ('fast_max_iter', 1), ('max_shifted_steps', 0)):
+            it = getattr(self, name)
+            if isinstance(it, bool) or not isinstance(it, (int, np.integer)) or it < lo:
+                raise ValueError(f'{name} must be an integer >= {lo}, got {it!r}')
+        finite('time_budget_fraction', 0.0)
+        finite('tol', 0.0)
+        finite('check_tol', 0.0)
+        return self
+
+
+@dataclass
+class MpcResult:
+    u_tilde0: np.ndarray          # (2,) u~_f*(0) = (v, w) of the disturbance-free model
+    command: np.ndarray           # (2,) executed u_f = u~_f*(0) - [d_hat, 0], inside the diamond
+    success: bool                 # the primary solve succeeded (fallback == 'none')
+    status: str                   # solver return status of the primary solve (+ fallback notes)
+    fallback: str                 # 'none' | 'shifted_plan' | 'relaxed' | 'stop'
+    feasibility_active: bool      # activation flag after this tick (Extension 1)
+    solve_time_s: float           # wall time of the whole solve() call, fallbacks included
+    iterations: int               # solver iterations, all attempts of this call
+    cost: float                   # objective of the executed plan (nan for 'stop')
+    predicted_p_rf: np.ndarray    # (N+1, 2) predicted error positions of the executed plan
+    projected: bool               # the command was scaled onto the diamond
+    u_tilde_plan: np.ndarray = None  # (N, 2) the executed plan u~_f[0..N-1]
+    solver_used: str = ''         # solver that produced the plan ('' for shifted_plan / stop)
+
+
+class DisturbanceRejectionMPC:
+    """DRMPC of seed 000. Build once; call solve() every delta; reset() to forget the past."""
+
+    NX, NU, NP = 3, 2, 6
+
+    def __init__(self, params=None):
+        self.params = (params or DrmpcParams()).validate()
+        p = self.params
+        self.N = int(p.horizon_steps)
+        self._r = p.feasibility_r
+        self._eps = p.feasibility_epsilon
+        self._build()
+        self.counters = {k: 0 for k in FALLBACKS}
+        self.counters['projected'] = 0
+        self.counters['solves'] = 0
+        self.counters['retries'] = 0
+        self.reset()
+
+    # ------------------------------------------------------------------ construction
+    def _dynamics(self, x, u, par):
+        p = self.params
+        dt, rho = p.sample_time, p.rho
+        px, py, th = x[0], x[1], x[2]
+        v, w = u[0], u[1]
+        vr, wr = par[3], par[4]
+        urf0 = vr * ca.cos(th) - v
+        urf1 = vr * ca.sin(th) - rho * w
+        xn = ca.vertcat(px + dt * (w * py + urf0), py + dt * (-w * px + urf1), th + dt * (wr - w))
+        return xn, ca.vertcat(urf0, urf1)
+
+    def _build(self):
+        p = self.params
+        N, nx, nu = self.N, self.NX, self.NU
+        Pm = ca.DM(np.asarray(p.P, dtype=float))
+        Qm = ca.DM(np.asarray(p.Q, dtype=float))
+        par = ca.SX.sym('par', self.NP)        # [p0x, p0y, theta0, v_r, w_r, d_hat]
+        X = [ca.SX.sym(f'x{k}', nx) for k in range(N + 1)]
+        U = [ca.SX.sym(f'u{k}', nu) for k in range(N)]
+        zs, g, lbg, ubg, eq = [], [], [], [], []
+        # Row bookkeeping for warm-start shifting and feasibility switching.
+        g_kind = []                               # (stage, kind, comp)
+        feas_rows, feas_bounds = [], []
+        J = 0
+        for k in range(N):
+            zs += [X[k], U[k]]
+            xn, urf = self._dynamics(X[k], U[k], par)
+            pk = X[k][0:2]
+            J += ca.mtimes([pk.T, Pm, pk]) + ca.mtimes([urf.T, Qm, urf])
+            # gap_k first, then the path rows of stage k (fatrop's required order).
+            g.append(X[k + 1] - xn); lbg += [0.0] * 3; ubg += [0.0] * 3; eq += [True] * 3
+            g_kind += [(k, 'gap', i) for i in range(3)]
+            if k == 0:
+                g.append(X[0] - par[0:3]); lbg += [0.0] * 3; ubg += [0.0] * 3; eq += [True] * 3
+                g_kind += [(0, 'init', i) for i in range(3)]
+            vt = (U[k][0] - par[5]) / p.a
+            wt = U[k][1] / p.b
+            g.append(ca.vertcat(vt + wt, vt - wt)); lbg += [-1.0, -1.0]; ubg += [1.0, 1.0]
+            eq += [False, False]
+            g_kind += [(k, 'diamond', 0), (k, 'diamond', 1)]
+            if k >= 1:
+                g.append(ca.sumsqr(pk)); lbg += [-ca.inf]; ubg += [ca.inf]; eq += [False]
+                feas_rows.append(len(lbg) - 1); feas_bounds.append((self._r * N / k) ** 2)
+                g_kind.append((k, 'feas', 0))
+        zs.append(X[N])
+        pN = X[N][0:2]
+        J += p.terminal_weight * ca.sumsqr(pN)
+        g.append(ca.sumsqr(pN)); lbg += [-ca.inf]; ubg += [ca.inf]; eq += [False]
+        feas_rows.append(len(lbg) - 1); feas_bounds.append(self._eps ** 2)
+        g_kind.append((N, 'term', 0))
+
+        z = ca.vertcat(*zs)
+        gv = ca.vertcat(*g)
+        self.nz = z.shape[0]
+        self.ng = gv.shape[0]
+        self._lbg = np.array(lbg, dtype=float)
+        self._ubg_off = np.array(ubg, dtype=float)
+        self._ubg_on = self._ubg_off.copy()
+        self._ubg_on[feas_rows] = feas_bounds
+        self._feas_rows = np.array(feas_rows)
+        self._feas_bounds = np.array(feas_bounds)
+        self._eq = np.array(eq)
+        self._diamond_rows = np.array([i for i, kd in enumerate(g_kind) if kd[1] == 'diamond'])
+
+        # z index maps: x_k at [5k, 5k+3), u_k at [5k+3, 5k+5), x_N at 5N.
+        self._ix = np.array([[5 * k + i for i in range(3)] for k in range(N + 1)])
+        self._iu = np.array([[5 * k + 3 + i for i in range(2)] for k in range(N)])
+        # Shift maps: new[i] = old[src[i]] (the last stage repeats itself).
+        zsrc = np.arange(self.nz)
+        zsrc[self._ix[:-1].ravel()] = self._ix[1:].ravel()
+        zsrc[self._iu[:-1].ravel()] = self._iu[1:].ravel()
+        self._zshift = zsrc
+        pos = {kd: i for i, kd in enumerate(g_kind)}
+        gsrc = np.arange(self.ng)
+        for i, (k, kind, c) in enumerate(g_kind):
+            j = pos.get((k + 1, kind, c))
+            if j is not None:
+                gsrc[i] = j
+        self._gshift = gsrc
+
+        nlp = {'x': z, 'p': par, 'f': J, 'g': gv}
+        self._eval = ca.Function('eval', [z, par], [J, gv])
+        names = self.params.solver.split('+')
+        self._fast = None
+        if len(names) == 2:
+            self._fast = (names[0], self._make_solver(nlp, names[0], fast=True))
+        self._robust = (names[-1], self._make_solver(nlp, names[-1], fast=False))
+
+    def _make_solver(self, nlp, name, fast):
+        p = self.params
+        plugin, opts = self._solver_opts(name, p.fast_max_iter if fast else p.max_iter)
+        extra = p.fast_solver_options if fast else p.solver_options
+        if extra:
+            opts = _merge(opts, extra)
+        return ca.nlpsol(f'drmpc_{name}', plugin, nlp, opts)
+
+    def _solver_opts(self, name, max_iter):
+        p = self.params
+        common = {'expand': True, 'error_on_fail': False, 'print_time': False}
+        if name == 'ipopt':
+            opts = dict(common)
+            opts['ipopt'] = {
+                'print_level': 0, 'sb': 'yes', 'max_iter': int(max_iter), 'tol': p.tol,
+                'acceptable_tol': 1e-4, 'acceptable_iter': 5, 'max_wall_time': p.time_budget_s,
+                'hessian_approximation': 'exact', 'linear_solver': 'mumps',
+                'warm_start_init_point': 'yes', 'warm_start_bound_push': 1e-6,
+                'warm_start_mult_bound_push': 1e-6, 'mu_init': 1e-3,
+            }
+            return 'ipopt', opts
+        if name == 'fatrop':
+            opts = dict(common)
+            opts['structure_detection'] = 'auto'
+            opts['equality'] = [bool(e) for e in self._eq]
+            opts['fatrop'] = {'print_level': 0, 'max_iter': int(max_iter), 'tol': p.tol}
+            return 'fatrop', opts
+        qp = name.split('_', 1)[1]
+        qpo = {'error_on_fail': False}
+        if qp == 'qrqp':
+            qpo.update({'print_iter': False, 'print_header': False, 'print_info': False})
+        elif qp == 'osqp':
+            qpo.update({'osqp': {'verbose': False, 'eps_abs': 1e-8, 'eps_rel': 1e-8,
+                                 'polish': True}, 'warm_start_primal': True})
+        elif qp == 'qpoases':
+            qpo.update({'printLevel': 'none', 'sparse': True})
+        opts = dict(common)
+        # Exact Hessian, no convexification: with 'regularize' / 'eigen-clip' the SQP lost its
+        # local quadratic convergence (30+ iterations instead of 5 from a cold start).
+        opts.update({'qpsol': qp, 'qpsol_options': qpo, 'max_iter': int(max_iter),
+                     'hessian_approximation': 'exact', 'tol_pr': p.tol, 'tol_du': p.tol,
+                     'print_header': False, 'print_iteration': False, 'print_status': False})
+        return 'sqpmethod', opts
+
+    # ------------------------------------------------------------------ state
+    def reset(self):
+        """Forget the warm start, the last plan and the feasibility activation flag."""
+        self.feasibility_active = False
+        self._guess = None         # (z, lam_g, lam_x) for the next solve, or None (cold)
+        self._plan = None          # (N, 2) last computed plan
+        self._plan_age = 0         # ticks since it was computed
+
+    # ------------------------------------------------------------------ helpers
+    def _cold_guess(self, x0, u_r, d_hat):
+        """Leader input repeated (moved inside the diamond if needed) and its Euler rollout."""
+        p = self.params
+        u = np.array([u_r[0], u_r[1]], dtype=float)
+        m = abs(u[0] - d_hat) / p.a + abs(u[1]) / p.b
+        if m > 0.99:
+            u = np.array([d_hat, 0.0]) + (u - np.array([d_hat, 0.0])) * (0.99 / m)
+        plan = np.tile(u, (self.N, 1))
+        return self._pack(self.rollout(x0[0:2], x0[2], u_r, plan), plan)
+
+    def rollout(self, p0, theta0, u_r, plan):
+        """Euler rollout of the MPC model for a plan (N, 2); returns (N+1, 3) [p_rf, theta_rf]."""
+        p = self.params
+        dt, rho = p.sample_time, p.rho
+        vr, wr = float(u_r[0]), float(u_r[1])
+        out = np.empty((plan.shape[0] + 1, 3))
+        px, py, th = float(p0[0]), float(p0[1]), float(theta0)
+        out[0] = px, py, th
+        for k, (v, w) in enumerate(plan):
+            u0 = vr * math.cos(th) - v
+            u1 = vr * math.sin(th) - rho * w
+            px, py, th = px + dt * (w * py + u0), py + dt * (-w * px + u1), th + dt * (wr - w)
+            out[k + 1] = px, py, th
+        return out
+
+    def feasibility_satisfied(self, predicted_p_rf, tol=0.0):
+        """The seed's feasibility constraints on a predicted (N+1, 2) trajectory (k = 1..N)."""
+        n2 = np.sum(np.asarray(predicted_p_rf)[1:] ** 2, axis=1)
+        return bool(np.all(n2 <= self._feas_bounds + tol))
+
+    def _diamond_ok(self, plan, d_hat, tol):
+        p = self.params
+        m = np.abs(plan[:, 0] - d_hat) / p.a + np.abs(plan[:, 1]) / p.b
+        return bool(np.all(m <= 1.0 + tol))
+
+    def _attempt(self, solver, par, guess, ubg):
+        """One solver call: (ok, status, iters, z, lam_g, lam_x, cost)."""
+        z0, lam_g0, lam_x0 = guess
+        args = {'x0': z0, 'p': par, 'lbg': self._lbg, 'ubg': ubg}
+        if lam_g0 is not None:
+            args['lam_g0'] = lam_g0
+            args['lam_x0'] = lam_x0
+        sol = solver(**args)
+        st = solver.stats()
+        status = str(st.get('return_status', ''))
+        iters = int(st.get('iter_count', 0))
+        ok = bool(st.get('success', False))
+        z = np.asarray(sol['x'], dtype=float).ravel()
+        lam_g = np.asarray(sol['lam_g'], dtype=float).ravel()
+        lam_x = np.asarray(sol['lam_x'], dtype=float).ravel()
+        cost = float(sol['f'])
+        finite = bool(np.all(np.isfinite(z)) and math.isfinite(cost)
+                      and np.all(np.isfinite(lam_g)) and np.all(np.isfinite(lam_x)))
+        if ok and not finite:
+            ok, status = False, f'non-finite solution ({status})'
+        if ok:
+            # Float tolerance check of the returned point against all constraints.
+            gval = np.asarray(self._eval(z, par)[1], dtype=float).ravel()
+            viol = float(np.max(np.maximum(self._lbg - gval, gval - ubg)))
+            if viol > self.params.check_tol:
+                ok, status = False, f'constraint violation {viol:.2e} > check_tol ({status})'
+        return ok, status, iters, z, lam_g, lam_x, cost, finite
+
+    def _solve_nlp(self, par, guess, ubg, warm, t0):
+        """Primary solve: fast solver when warm (robust solver on its failure), else robust."""
+        tries = []
+        if warm and self._fast is not None:
+            tries.append(self._fast)
+        tries.append(self._robust)
+        status, iters, used, last = [], 0, '', None
+        ok = False
+        for name, solver in tries:
+            ok, st, it, z, lg, lx, cost, finite = self._attempt(solver, par, guess, ubg)
+            iters += it
+            status.append(f'{name}: {st}')
+            if finite:
+                last = (z, lg, lx)
+            if ok:
+                used = name
+                break
+            if name != tries[-1][0]:
+                self.counters['retries'] += 1
+        elapsed = time.perf_counter() - t0
+        if ok and elapsed > self.params.time_budget_s:
+            ok = False
+            status.append(f'time budget exceeded ({elapsed * 1e3:.2f} ms > '
+                          f'{self.params.time_budget_s * 1e3:.2f} ms)')
+        out = (z, lg, lx, cost) if ok else None
+        return ok, '; '.join(status), iters, used, out, last
+
+    # ------------------------------------------------------------------ main entry
+    def solve(self, p_rf, theta_rf, u_r, d_hat):
+        """One DRMPC tick. p_rf (2,), theta_rf, u_r (2,) = (v_r, w_r), d_hat: finite floats.
+
+        Raises ValueError on non-finite or wrongly sized input (the caller handles bad input).
+        """
+        t_start = time.perf_counter()
+        p_rf = np.asarray(p_rf, dtype=float).ravel()
+        u_r = np.asarray(u_r, dtype=float).ravel()
+        if p_rf.shape != (2,):
+            raise ValueError(f'p_rf must have 2 elements, got {p_rf.size}')
+        if u_r.shape != (2,):
+            raise ValueError(f'u_r must have 2 elements, got {u_r.size}')
+        try:
+            theta_rf = float(np.asarray(theta_rf, dtype=float).reshape(()))
+            d_hat = float(np.asarray(d_hat, dtype=float).reshape(()))
+        except (TypeError, ValueError):
+            raise ValueError('theta_rf and d_hat must be scalars') from None
+        if not (np.all(np.isfinite(p_rf)) and np.all(np.isfinite(u_r))
+                and math.isfinite(theta_rf) and math.isfinite(d_hat)):
+            raise ValueError('p_rf, theta_rf, u_r and d_hat must be finite')
+
+        prm = self.params
+        N = self.N
+        par = np.array([p_rf[0], p_rf[1], theta_rf, u_r[0], u_r[1], d_hat])
+        x0 = par[0:3]
+        use_feas = prm.feasibility_enabled and self.feasibility_active
+        ubg = self._ubg_on if use_feas else self._ubg_off
+        warm = self._guess is not None
+        if warm:
+            z0, lg0, lx0 = self._guess
+            z0 = z0.copy()
+            z0[self._ix[0]] = x0
+        else:
+            z0, lg0, lx0 = self._cold_guess(x0, u_r, d_hat), None, None
+        guess = (z0, lg0, lx0)
+
+        self.counters['solves'] += 1
+        ok, status, iters, used, out, last = self._solve_nlp(par, guess, ubg, warm, t_start)
+        fallback = 'none'
+        if ok:
+            z, lam_g, lam_x, cost = out
+        else:
+            # (1) the previous plan, shifted
+            if (self._plan is not None and self._plan_age < prm.max_shifted_steps
+                    and self._plan_age + 1 < N):
+                cand = self._plan[self._plan_age + 1:]
+                if self._diamond_ok(cand, d_hat, 0.0):
+                    fallback = 'shifted_plan'
+                    self._plan_age += 1
+                    plan = np.vstack([cand, np.repeat(cand[-1:], self._plan_age, axis=0)])
+                    xs = self.rollout(p_rf, theta_rf, u_r, plan)
+                    pred = xs[:, 0:2]
+                    cost = float(self._eval(self._pack(xs, plan), par)[0])
+                    if warm:
+                        self._guess = tuple(None if v is None else v[s] for v, s in zip(
+                            self._guess, (self._zshift, self._gshift, self._zshift)))
+            # (2) the problem without the feasibility rows, cold start, robust solver
+            if fallback == 'none':
+                t1 = time.perf_counter()
+                ok2, st2, it2, z, lam_g, lam_x, cost, fin2 = self._attempt(
+                    self._robust[1], par, (self._cold_guess(x0, u_r, d_hat), None, None),
+                    self._ubg_off)
+                iters += it2
+                el2 = time.perf_counter() - t1
+                if ok2 and el2 > prm.time_budget_s:
+                    ok2, st2 = False, f'time budget exceeded ({el2 * 1e3:.2f} ms; {st2})'
+                status += f' | relaxed {self._robust[0]}: {st2}'
+                if fin2:
+                    last = (z, lam_g, lam_x)
+                if ok2:
+                    fallback, used = 'relaxed', self._robust[0]
+            # (3) stop
+            if fallback == 'none':
+                fallback = 'stop'
+                plan = np.tile([d_hat, 0.0], (N, 1))
+                pred = self.rollout(p_rf, theta_rf, u_r, plan)[:, 0:2]
+                cost = float('nan')
+                # Continue from the last finite iterate next tick (progress across ticks while
+                # stopped), unshifted since nothing of it was executed.
+                self._guess = last
+                self._plan = None
+        if fallback in ('none', 'relaxed'):
+            plan = z[self._iu]
+            pred = z[self._ix][:, 0:2]
+            self._guess = (z[self._zshift], lam_g[self._gshift], lam_x[self._zshift])
+            self._plan, self._plan_age = plan, 0
+            if (fallback == 'none' and prm.feasibility_enabled and not self.feasibility_active
+                    and self.feasibility_satisfied(pred)):
+                self.feasibility_active = True     # Extension 1: from now on, always on
+        self.counters[fallback] += 1
+
+        u0 = np.array(plan[0], dtype=float)
+        cmd = u0 - np.array([d_hat, 0.0])          # compound execution
+        m = abs(cmd[0]) / prm.a + abs(cmd[1]) / prm.b
+        projected = bool(m > 1.0)
+        if projected:
+            cmd = cmd / m
+            self.counters['projected'] += 1
+        return MpcResult(u_tilde0=u0, command=cmd, success=(fallback == 'none'), status=status,
+                         fallback=fallback, feasibility_active=bool(self.feasibility_active),
+                         solve_time_s=time.perf_counter() - t_start, iterations=iters,
+                         cost=cost, predicted_p_rf=np.array(pred), projected=projected,
+                         u_tilde_plan=np.array(plan), solver_used=used)
+
+    def _pack(self, xs, plan):
+        z = np.empty(self.nz)
+        z[self._ix.ravel()] = xs.ravel()
+        z[self._iu.ravel()] = plan.ravel()
+        return z

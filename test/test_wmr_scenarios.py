@@ -1,0 +1,86 @@
+"""End to end: the scenario runner starts real node processes over DDS, records, checks offline.
+The issue's acceptance (seed 000) is asserted on the numbers the offline checks compute from the bags."""
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ros_harness import ROOT, node_env, unique_domain_id
+from dob_control_ros.bag.reader import bag_info, read_bag
+from dob_control_ros.runner import compare_reports, run_scenario
+from dob_control_ros.wmr_interface import CMD_VEL
+
+
+@pytest.fixture(scope='module')
+def harmonic_runs(tmp_path_factory):
+    out = tmp_path_factory.mktemp('runs')
+    reports = {}
+    for name in ('wmr_nodob_harmonic_n80', 'wmr_dob1_harmonic_n80', 'wmr_dob2_harmonic_n80'):
+        reports[name] = run_scenario(name, bags_dir=out, plots=True, domain_id=unique_domain_id(), quiet=True)
+    return reports
+
+
+def _failed(rep):
+    return [c for c in rep['checks'] if not c['passed']]
+
+
+def test_every_harmonic_scenario_passes_its_checks(harmonic_runs):
+    for name, rep in harmonic_runs.items():
+        assert rep['passed'], (name, _failed(rep), rep.get('node_failures'))
+        m = rep['metrics']
+        assert m['dropped_messages'] == 0 and m['constraint_violations'] == 0
+        assert m['observer_replay_max_abs_diff'] is not None and m['observer_replay_max_abs_diff'] <= 1e-9
+        assert all(code == 0 for code in rep['exit_codes'].values()), rep['exit_codes']
+
+
+def test_dob2_acceptance_estimation_and_tracking_gain(harmonic_runs):
+    dob2 = harmonic_runs['wmr_dob2_harmonic_n80']['metrics']
+    assert dob2['estimation_rms_ratio'] < 0.05
+    comp = compare_reports(harmonic_runs)
+    assert comp['wmr_dob2_harmonic_n80']['value'] >= 3.0, comp
+    assert comp['wmr_dob1_harmonic_n80']['value'] > 1.0, comp       # DOB1 better than no DOB
+    dob1 = harmonic_runs['wmr_dob1_harmonic_n80']['metrics']
+    assert dob1['estimation_rms_ratio'] < 0.5                        # bounded, and worse than DOB2
+    assert dob2['estimation_rms_ratio'] < dob1['estimation_rms_ratio']
+
+
+def test_bag_is_rosbag2_readable_by_rosbags_and_plots_exist(harmonic_runs):
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+    run_dir = Path(harmonic_runs['wmr_dob2_harmonic_n80']['run_dir'])
+    store = get_typestore(Stores.ROS2_JAZZY)
+    n = 0
+    with Reader(run_dir) as reader:
+        conns = [c for c in reader.connections if c.topic == CMD_VEL]
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = store.deserialize_cdr(raw, conn.msgtype)
+            assert abs(msg.twist.linear.x) <= 1.0
+            n += 1
+    assert n == len(read_bag(run_dir, [CMD_VEL])[CMD_VEL]) > 250
+    for png in ('trajectory.png', 'tracking_error.png', 'disturbance.png', 'solve_time.png', 'inputs.png'):
+        assert (run_dir / 'plots' / png).stat().st_size > 5000
+
+
+def test_runner_ctrl_c_stops_everything_and_leaves_a_closed_bag(tmp_path):
+    cmd = [sys.executable, '-m', 'dob_control_ros.runner', 'run', 'wmr_dob2_harmonic_n8', '--duration', '60',
+           '--bags-dir', str(tmp_path), '--no-plots', '--domain-id', str(unique_domain_id())]
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=node_env(0), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+    time.sleep(12.0)
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=60)
+    assert 'interrupted' in out
+    assert proc.returncode == 1, out            # interrupted runs are not passed
+    (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
+    info = bag_info(run_dir)
+    assert info.complete and info.message_count > 100, info
+    report = json.loads((run_dir / 'report.json').read_text())
+    assert report['interrupted'] and report['metrics']['dropped_messages'] == 0
+    assert all(code == 0 for code in report['exit_codes'].values()), report['exit_codes']
+    # No process of the run survives it.
+    ps = subprocess.run(['pgrep', '-f', str(run_dir)], capture_output=True, text=True)
+    assert ps.stdout.strip() == ''
