@@ -161,15 +161,20 @@ def _compute(params, msgs):
     # ---- time base: /robot/odom stamps
     odom = _sorted_by_stamp(msgs.get(wi.ROBOT_ODOM, []))
     odom_ns = np.array([s for s, _ in odom], dtype=np.int64)
+    # The run ends at the controller's last command: after it the plant only coasts and brakes
+    # while the runner shuts the nodes down, which is not closed-loop performance.
+    cmd_ns = [stamp_ns(msg) for _, msg in msgs.get(wi.CMD_VEL, [])]
     if odom_ns.size:
         t0 = int(odom_ns.min())
         t_rel = (odom_ns - t0).astype(float) * 1e-9
-        duration = float(t_rel[-1])
+        end_ns = min(int(odom_ns.max()), max(cmd_ns)) if cmd_ns else int(odom_ns.max())
+        duration = max(0.0, (end_ns - t0) * 1e-9)
         w0 = frac * duration
     else:
         t0, t_rel, duration, w0 = None, np.zeros(0), None, None
     m['duration_s'] = duration
     m['window_start_s'] = w0
+    m['window_end_s'] = duration
     series['window_start_s'] = w0
 
     def rel(ns):
@@ -181,7 +186,8 @@ def _compute(params, msgs):
     def in_window(t):
         if w0 is None:
             return np.zeros(np.shape(t), dtype=bool)
-        return np.asarray(t) >= w0
+        t = np.asarray(t)
+        return (t >= w0) & (t <= duration + 1e-9)
 
     # ---- tracking: ||p_r - p_f|| at each odom stamp, leader interpolated at that stamp
     fx = np.array([float(o.pose.pose.position.x) for _, o in odom])
