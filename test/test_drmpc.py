@@ -70,7 +70,9 @@ def test_closed_loop_dob2_beats_no_dob_and_activates_feasibility(N):
     rms0, _ = _loop(mpc, make_wmr_observer('none', 0.05))
     assert rms2 < 0.01            # measured ~0.3-0.6 mm
     assert rms0 >= 3.0 * rms2     # issue acceptance ratio, in the pure loop
-    assert not active[0] and any(active)   # Extension 1: off at the start, on once satisfiable
+    assert any(active)
+    if N == 8:   # Extension 1: 1 m off with T = 0.4 s cannot satisfy them at first; on once satisfiable
+        assert not active[0]
     first = active.index(True)
     assert all(active[first:])             # and stays on
 
