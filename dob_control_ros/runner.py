@@ -327,7 +327,7 @@ def print_summary(report, run_dir):
     print(f'  bag     {run_dir}')
     print(f'  report  {run_dir / "report.json"}')
     if report.get('plots'):
-        print(f'  plots   {Path(report["plots"][0]).parent}')
+        print(f'  plots   {run_dir / Path(report["plots"][0]).parent}')
 
 
 SUITE_COLUMNS = [('tracking_rms_m', 'RMS pos. err. [m]'), ('estimation_rms_ratio', 'RMS d-est. err. / ampl.'),

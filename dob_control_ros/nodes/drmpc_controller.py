@@ -19,7 +19,7 @@ from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry, Path
 
 from dob_control_ros.controllers.drmpc import SOLVERS, DisturbanceRejectionMPC, DrmpcParams
-from dob_control_ros.models.unicycle import leader_closed_form, tracking_error
+from dob_control_ros.models.unicycle import follower_rate, leader_closed_form, tracking_error
 from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, Param, ParameterError, declare_parameters,
                                           key_values, monotonic_s, ns_to_stamp, percentiles_ms,
                                           quaternion_to_yaw, reliable_qos, run_node, stamp_to_ns,
@@ -260,8 +260,8 @@ class DrmpcController(DobNode):
         self.publish_status(now_ns, input_ok=True, input_error='', observer_event=event, observer_dt=dt,
                             odom_stamp_ns=stamp_ns, d_hat=float(d_hat), **extra, **fields)
         self.prev = (xi, np.array(cmd, dtype=float), stamp_ns)
-        if res is not None and self.p['publish_plan']:
-            self.publish_plan(now_ns, xi, res.predicted_p_rf, xi_r)
+        if res is not None and self.p['publish_plan'] and res.u_tilde_plan is not None:
+            self.publish_plan(now_ns, xi, res.u_tilde_plan)
 
     # ------------------------------------------------------------ publishing
     def publish_cmd(self, now_ns, v, w):
@@ -283,21 +283,24 @@ class DrmpcController(DobNode):
                                                           for k, v in values.items()}))]
         self.pub_status(msg)
 
-    def publish_plan(self, now_ns, xi, p_rf_pred, xi_r):
-        # The plan is predicted in the follower frame at the current heading; draw it in the odom
-        # frame as the leader position minus the predicted error, rotated back (for Foxglove).
+    def publish_plan(self, now_ns, xi, plan):
+        """The predicted head-point path in the odom frame: the nominal follower model (d_v
+        compensated) rolled out with the MPC's plan u~_f[0..N-1], Euler steps as in the MPC."""
         path = Path()
         path.header.stamp = ns_to_stamp(now_ns)
         path.header.frame_id = self.p['expected_frame']
-        c, s = math.cos(xi[2]), math.sin(xi[2])
+        x = np.array(xi, dtype=float)
+        rho, delta = self.p['rho'], self.delta
         poses = []
-        for e in np.asarray(p_rf_pred)[::4]:
+        for k in range(len(plan) + 1):
             ps = PoseStamped()
             ps.header = path.header
-            ps.pose.position.x = float(xi_r[0] - (c * e[0] - s * e[1]))
-            ps.pose.position.y = float(xi_r[1] - (s * e[0] + c * e[1]))
-            ps.pose.orientation.w = 1.0
+            ps.pose.position.x, ps.pose.position.y = float(x[0]), float(x[1])
+            q = yaw_to_quaternion(x[2])
+            ps.pose.orientation.x, ps.pose.orientation.y, ps.pose.orientation.z, ps.pose.orientation.w = q
             poses.append(ps)
+            if k < len(plan):
+                x = x + delta * follower_rate(x, plan[k], 0.0, rho)
         path.poses = poses
         self.pub_plan(path)
 
