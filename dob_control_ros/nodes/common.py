@@ -17,7 +17,9 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                              ParameterUninitializedException)
+from rclpy.parameter import Parameter
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -101,7 +103,16 @@ def declare_parameters(node, params: Sequence[Param]) -> dict:
     out = {}
     for p in params:
         try:
-            value = node.declare_parameter(p.name, p.default, p.descriptor()).value
+            if isinstance(p.default, list) and not p.default:
+                # rclpy cannot infer a type from an empty list (and '[]' on the command line leaves
+                # the parameter uninitialised): declare it as a string array, unset = [].
+                try:
+                    value = list(node.declare_parameter(p.name, Parameter.Type.STRING_ARRAY,
+                                                        p.descriptor()).value or [])
+                except ParameterUninitializedException:
+                    value = []
+            else:
+                value = node.declare_parameter(p.name, p.default, p.descriptor()).value
         except InvalidParameterValueException as exc:
             raise ParameterError(f"parameter '{p.name}': {exc}; allowed: {p.allowed()} ({p.description})") from None
         except InvalidParameterTypeException:

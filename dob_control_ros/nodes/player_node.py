@@ -27,24 +27,17 @@ import time
 from typing import Iterable, List, Tuple
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.duration import Duration
-from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from dob_control_ros.bag.reader import read_raw
+from dob_control_ros.nodes.common import EXIT_BAD_PARAMETER, Param, ParameterError, declare_parameters
 from dob_control_ros.nodes.recorder_node import message_class
 
-EXIT_BAD_PARAMETER = 2
 PUBLISHER_DEPTH = 1000
 LOOP_GAP_S = 0.1   # pause between the end of the bag and its restart when looping
-
-
-class PlayerParameterError(ValueError):
-    """A parameter the player cannot run with (the message names it and what is allowed)."""
 
 
 def playback_schedule(messages: Iterable, rate: float,
@@ -71,22 +64,24 @@ class BagPlayer(Node):
 
     def __init__(self):
         super().__init__('bag_player')
-        self.bag = self._declare('bag', '', 'bag folder or .mcap file to play')
-        self.rate = self._declare('rate', 1.0, 'playback speed factor (2.0 = twice as fast)',
-                                  low=0.001, high=1000.0)
-        self.topics = self._declare_string_array('topics', 'topics to play; empty = all recorded topics')
-        self.start_offset_s = self._declare('start_offset_s', 0.0, 'skip this much of the start of the '
-                                            'bag [s, bag time]', low=0.0, high=1e9)
-        self.loop = self._declare('loop', False, 'restart at the end of the bag instead of exiting')
-        self.wait_for_subscribers_s = self._declare(
-            'wait_for_subscribers_s', 0.0, 'before playing, wait up to this long until every topic '
-            'has a subscriber; 0 = start at once [s]', low=0.0, high=600.0)
+        p = declare_parameters(self, [
+            Param('bag', '', 'bag folder or .mcap file to play'),
+            Param('rate', 1.0, 'playback speed factor (2.0 = twice as fast)', '', 0.001, 1000.0),
+            Param('topics', [], 'topics to play; empty = all recorded topics'),
+            Param('start_offset_s', 0.0, 'skip this much of the start of the bag (bag time)', 's', 0.0, 1e9),
+            Param('loop', False, 'restart at the end of the bag instead of exiting'),
+            Param('wait_for_subscribers_s', 0.0, 'before playing, wait up to this long until every topic '
+                  'has a subscriber; 0 = start at once', 's', 0.0, 600.0),
+        ])
+        self.bag, self.rate, self.topics = p['bag'], p['rate'], p['topics']
+        self.start_offset_s, self.loop = p['start_offset_s'], p['loop']
+        self.wait_for_subscribers_s = p['wait_for_subscribers_s']
         if not self.bag:
-            raise PlayerParameterError("parameter 'bag' is required: the bag folder or .mcap file to play")
+            raise ParameterError("parameter 'bag' is required: the bag folder or .mcap file to play")
         try:
             messages, info = read_raw(self.bag, self.topics or None)
         except (OSError, ValueError) as exc:
-            raise PlayerParameterError(f"parameter 'bag' = {self.bag!r}: {exc}") from None
+            raise ParameterError(f"parameter 'bag' = {self.bag!r}: {exc}") from None
         if not info.complete:
             self.get_logger().warning(f'bag is incomplete ({info.error}); playing the '
                                       f'{info.message_count} messages recovered')
@@ -106,32 +101,6 @@ class BagPlayer(Node):
         span = self.schedule[-1][0] if self.schedule else 0.0
         self.get_logger().info(f'playing {len(self.schedule)} messages on {len(self.publishers_by_topic)} '
                                f'topics over {span:.3f} s (rate {self.rate:g})')
-
-    def _declare(self, name, default, description, low=None, high=None):
-        descriptor = ParameterDescriptor(description=description)
-        if low is not None:
-            descriptor.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
-            descriptor.additional_constraints = f'allowed: [{low:g}, {high:g}]'
-        try:
-            return self.declare_parameter(name, default, descriptor).value
-        except InvalidParameterTypeException:
-            kind = type(default).__name__
-            raise PlayerParameterError(
-                f"parameter '{name}' must be a {kind} like {default!r} (write 1.0, not 1, for doubles)"
-                f" ({description})") from None
-        except Exception as exc:  # noqa: BLE001  (out of range: say which parameter)
-            raise PlayerParameterError(f"parameter '{name}': {exc} ({description})") from None
-
-    def _declare_string_array(self, name, description):
-        # Declared by type: an empty-list default has no type, and '[]' leaves it uninitialized.
-        try:
-            value = self.declare_parameter(name, Parameter.Type.STRING_ARRAY,
-                                           ParameterDescriptor(description=description)).value
-        except ParameterUninitializedException:
-            return []
-        except Exception as exc:  # noqa: BLE001
-            raise PlayerParameterError(f"parameter '{name}' must be a string array: {exc}") from None
-        return list(value or [])
 
     # ------------------------------------------------------------------ playback
     def _sleep_until(self, executor, target):
@@ -192,7 +161,7 @@ def main(args=None):
         node.wait_for_subscribers(executor)
         node.play(executor)
         finished = True
-    except PlayerParameterError as exc:
+    except ParameterError as exc:
         print(f'[bag_player] refusing to start: {exc}', file=sys.stderr, flush=True)
         code = EXIT_BAD_PARAMETER
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -41,18 +41,15 @@ from typing import Dict, List, Optional
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from dob_control_ros.bag.writer import Rosbag2McapWriter, qos_profile_dict
+from dob_control_ros.nodes.common import EXIT_BAD_PARAMETER, Param, ParameterError, declare_parameters
 
-EXIT_BAD_PARAMETER = 2
 DISCOVERY_PERIOD_S = 0.5
 DIAGNOSTICS_PERIOD_S = 1.0
 SUBSCRIPTION_DEPTH = 1000
@@ -65,10 +62,6 @@ HANDOVER_MAX_S = 5.0
 DEDUP_AFTER_S = 1.0
 DEDUP_KEYS = 4096
 DRAIN_IDLE_S = 0.25
-
-
-class RecorderParameterError(ValueError):
-    """A parameter the recorder cannot run with (the message names it and what is allowed)."""
 
 
 def message_class(type_name: str):
@@ -147,25 +140,26 @@ class McapRecorder(Node):
 
     def __init__(self):
         super().__init__('mcap_recorder')
-        self.output_dir = self._declare('output_dir', '', 'bag folder (rosbag2 layout, MCAP storage): '
-                                        'created, or an existing folder that holds no bag yet')
-        self.wanted = self._declare_string_array(
-            'topics', 'topics to record; empty = all non-hidden topics, discovered every 0.5 s')
-        self.flush_period_s = self._declare(
-            'flush_period_s', 1.0, 'close the open MCAP chunk and rewrite metadata.yaml this often: '
-            'the most a hard kill can lose [s]', low=0.05, high=60.0)
-        self.shutdown_drain_s = self._declare(
-            'shutdown_drain_s', 1.0, 'after SIGINT/SIGTERM keep receiving up to this long (until 0.25 s '
-            'without messages) before closing the bag [s]', low=0.0, high=10.0)
+        p = declare_parameters(self, [
+            Param('output_dir', '', 'bag folder (rosbag2 layout, MCAP storage): created, or an existing '
+                  'folder that holds no bag yet'),
+            Param('topics', [], 'topics to record; empty = all non-hidden topics, discovered every 0.5 s'),
+            Param('flush_period_s', 1.0, 'close the open MCAP chunk and rewrite metadata.yaml this often: '
+                  'the most a hard kill can lose', 's', 0.05, 60.0),
+            Param('shutdown_drain_s', 1.0, 'after SIGINT/SIGTERM keep receiving up to this long (until '
+                  '0.25 s without messages) before closing the bag', 's', 0.0, 10.0),
+        ])
+        self.output_dir, self.wanted = p['output_dir'], p['topics']
+        self.flush_period_s, self.shutdown_drain_s = p['flush_period_s'], p['shutdown_drain_s']
         if not self.output_dir:
-            raise RecorderParameterError("parameter 'output_dir' is required: the bag folder to create")
+            raise ParameterError("parameter 'output_dir' is required: the bag folder to create")
         # Explicit topic names may be relative: resolve them like a subscription would.
         self.wanted = [self.resolve_topic_name(t) for t in self.wanted]
         try:
             self.writer = Rosbag2McapWriter(self.output_dir,
                                             custom_data={'recorder': 'dob_control_ros mcap_recorder'})
         except (FileExistsError, OSError) as exc:
-            raise RecorderParameterError(f"parameter 'output_dir' = {self.output_dir!r}: {exc}") from None
+            raise ParameterError(f"parameter 'output_dir' = {self.output_dir!r}: {exc}") from None
 
         self._topics: Dict[str, _Recorded] = {}
         self._unrecordable: Dict[str, str] = {}   # topic -> why (type not importable, ...)
@@ -186,35 +180,6 @@ class McapRecorder(Node):
         self.get_logger().info(
             f"recording {'all topics' if not self.wanted else self.wanted} to {self.writer.bag_dir}")
         self._discover()
-
-    # ------------------------------------------------------------------ parameters
-    def _declare(self, name, default, description, low=None, high=None):
-        descriptor = ParameterDescriptor(description=description)
-        if low is not None:
-            descriptor.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
-            descriptor.additional_constraints = f'allowed: [{low:g}, {high:g}]'
-        try:
-            value = self.declare_parameter(name, default, descriptor).value
-        except InvalidParameterTypeException:
-            kind = type(default).__name__
-            raise RecorderParameterError(
-                f"parameter '{name}' must be a {kind} like {default!r} (write 1.0, not 1, for doubles)"
-                f" ({description})") from None
-        except Exception as exc:  # noqa: BLE001  (out of range: say which parameter)
-            raise RecorderParameterError(f"parameter '{name}': {exc} ({description})") from None
-        return value
-
-    def _declare_string_array(self, name, description):
-        # rclpy cannot infer a type from an empty list default, and a command-line '[]' leaves
-        # the parameter uninitialized: declare by type and read "unset" as the empty list.
-        try:
-            value = self.declare_parameter(name, Parameter.Type.STRING_ARRAY,
-                                           ParameterDescriptor(description=description)).value
-        except ParameterUninitializedException:
-            return []
-        except Exception as exc:  # noqa: BLE001
-            raise RecorderParameterError(f"parameter '{name}' must be a string array: {exc}") from None
-        return list(value or [])
 
     # ------------------------------------------------------------------ discovery
     def _discover(self):
@@ -396,7 +361,7 @@ def main(args=None):
             if time.monotonic() - node.last_message_monotonic > DRAIN_IDLE_S:
                 break
             executor.spin_once(timeout_sec=0.05)
-    except RecorderParameterError as exc:
+    except ParameterError as exc:
         print(f'[mcap_recorder] refusing to start: {exc}', file=sys.stderr, flush=True)
         code = EXIT_BAD_PARAMETER
     except (KeyboardInterrupt, ExternalShutdownException):
