@@ -7,7 +7,8 @@
 scenario_runner:
   ros__parameters:
     duration_s: 20.0
-    nodes: [virtual_leader, wmr_plant, drmpc_controller]
+    # started in this order, each once the previous is ready; stopped in the same order
+    nodes: [drmpc_controller, wmr_plant, virtual_leader]
     checks:
       window_start_fraction: 0.5          # metrics over the second half of the run
       max_constraint_violations: 0        # executed command inside |v|/a + |w|/b <= 1 (+1e-6)

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import yaml
 
+from dob_control_ros.nodes.common import READY_MARK
 from dob_control_ros.wmr_interface import TOPIC_TYPES
 
 PACKAGE = 'dob_control_ros'
@@ -38,6 +39,7 @@ NODE_MODULES = {
 }
 RECORDER_MODULE = 'dob_control_ros.nodes.recorder_node'
 DEFAULT_RECORD_TOPICS = sorted(TOPIC_TYPES) + ['/rosout']
+READY_TIMEOUT_S = 60.0
 
 
 def config_dir() -> Path:
@@ -124,6 +126,13 @@ class Proc:
 
     def alive(self):
         return self.popen.poll() is None
+
+    def ready(self):
+        """The node printed its ready line (nodes/common.py run_node)."""
+        try:
+            return READY_MARK in Path(self.log_path).read_text()
+        except OSError:
+            return False
 
     def move_log(self, path):
         os.rename(self.log_path, path)
@@ -226,11 +235,23 @@ def run_scenario(name, duration=None, bags_dir=None, plots=True, domain_id=None,
         recorder.move_log(run_dir / 'logs' / 'mcap_recorder.log')
         with open(params_file, 'w') as f:
             yaml.safe_dump(params, f, sort_keys=False)
+        # Start the nodes in the listed order, each once the previous one is ready (constructed,
+        # parameters accepted, solver built), so the plant and the leader start moving only when
+        # the controller can act: scenario time 0 is when the last node is ready.
         for node in nodes:
             if node not in NODE_MODULES:
                 raise SystemExit(f'scenario {scenario}: unknown node {node!r}; known: {sorted(NODE_MODULES)}')
-            procs.append(Proc(node, [sys.executable, '-m', NODE_MODULES[node], '--ros-args', '--params-file',
-                                     str(params_file)], run_dir / 'logs' / f'{node}.log', env))
+            proc = Proc(node, [sys.executable, '-m', NODE_MODULES[node], '--ros-args', '--params-file',
+                               str(params_file)], run_dir / 'logs' / f'{node}.log', env)
+            procs.append(proc)
+            t_wait = time.monotonic()
+            while not proc.ready():
+                if not proc.alive():
+                    break   # reported as a node failure below
+                if time.monotonic() - t_wait > READY_TIMEOUT_S:
+                    raise RuntimeError(f'{node} not ready within {READY_TIMEOUT_S:g} s:\n{proc.tail()}')
+                time.sleep(0.05)
+            say(f'  {node} ready ({time.monotonic() - t_wait:.1f} s)')
         t0 = time.monotonic()
         last_print = -1.0
         while True:
@@ -258,10 +279,10 @@ def run_scenario(name, duration=None, bags_dir=None, plots=True, domain_id=None,
         interrupted = True
         say('\ninterrupted: stopping nodes, closing the bag')
     finally:
-        # Ignore further Ctrl-C while shutting down in order: controller .. leader, then recorder.
+        # Ignore further Ctrl-C while shutting down: the nodes in listed order, then the recorder.
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        exit_codes = {p.name: p.stop() for p in reversed(procs)}
+        exit_codes = {p.name: p.stop() for p in procs}   # listed order: the controller first
         time.sleep(0.3)
         rec_code = recorder.stop() if recorder else None
         signal.signal(signal.SIGINT, old_int)

@@ -33,7 +33,8 @@ PARAMS = [
           -1e3, 1e3, length=3),
     Param('cmd_timeout_s', 0.5, 'a command older than this is not applied (zero velocity); 0 = off', 's',
           0.0, 10.0),
-    Param('max_step_s', 0.25, 'longest interval integrated in one tick after a stall', 's', 0.001, 5.0),
+    Param('max_step_s', 2.0, 'longest interval integrated at once after a stall (longer: the plant\'s time '
+          'lags the clock)', 's', 0.001, 10.0),
     Param('frame_id', ODOM_FRAME, 'odometry frame'),
     Param('child_frame_id', 'head_point', 'frame of the published point'),
     Param('disturbance.harmonic_amplitudes', [0.2, 0.1], 'amplitudes A_i of sum A_i sin(c_i t + phi_i)',

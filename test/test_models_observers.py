@@ -166,3 +166,28 @@ def test_disturbance_signals_are_bounded_and_reproducible():
     assert 0.05 < np.std(a) < 0.15
     sq = SmoothSquareDisturbance(0.15, 7.0)
     assert max(abs(sq(x)) for x in t) <= 0.15
+
+
+@pytest.mark.parametrize('kind', ['dob1', 'dob2'])
+def test_long_advance_is_split_into_steps_no_longer_than_delta(kind):
+    # After a stall (odometry 0.3 s late) one Euler step of 0.3 s would leave the stability region
+    # (DOB1: 1 - 0.3 L1 = -2); the advance is split into steps <= delta instead.
+    a, b = make_wmr_observer(kind, 0.05), make_wmr_observer(kind, 0.05)
+    xi, u = np.array([0.4, -0.2, 0.3]), np.array([0.3, 0.1])
+    a.reset(xi, None)
+    b.reset(xi, None)
+    a.advance(xi, u, 0.3)
+    for _ in range(6):
+        b.advance(xi, u, 0.05)
+    np.testing.assert_allclose(a.state(), b.state(), rtol=1e-12, atol=1e-12)
+    obs = make_wmr_observer(kind, 0.05)
+    obs.reset(xi, None)
+    for _ in range(40):   # repeated stalls: converges to the fixed point of the frozen-input dynamics
+        obs.advance(xi, u, 0.3)
+    b1u = _s_and_grad(xi)[1] @ uc.B1(xi[2], RHO) @ u
+    if kind == 'dob1':
+        expected = -b1u                                           # z' = -L1 (d_hat + b1u) = 0
+    else:
+        d = np.linalg.solve(obs.W - np.outer(obs.L, obs.C), obs.L * b1u)   # W d - L (C d + b1u) = 0
+        expected = float(obs.C[0] @ d)
+    assert obs.estimate(xi) == pytest.approx(expected, abs=1e-6)

@@ -28,6 +28,9 @@ from dob_control_ros.wmr_interface import DIAGNOSTICS
 
 # Exit code of a node that refused to start because of a bad parameter.
 EXIT_BAD_PARAMETER = 2
+# Printed on stdout once a node is constructed (parameters accepted, solver built): the runner
+# starts the next node only after it.
+READY_MARK = '[dob_control_ros] ready:'
 
 
 class ParameterError(ValueError):
@@ -267,6 +270,7 @@ def run_node(node_class, args=None):
     code = 0
     try:
         node = node_class()
+        print(f'{READY_MARK} {node.get_name()}', flush=True)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():

@@ -20,6 +20,8 @@ Use per control tick k:   observer.advance(xi[k-1], u[k-1], dt)   (if k > 0)
 The order is the seed's loop (estimate, solve, apply, update) with the update moved to the
 start of the next tick, where the true dt is known; the arithmetic is the same.
 """
+import math
+
 import numpy as np
 import scipy.signal
 
@@ -28,6 +30,15 @@ def _s_and_grad(xi):
     x, y, th = xi
     c, s = np.cos(th), np.sin(th)
     return x * c + y * s, np.array([c, s, y * c - x * s])
+
+
+def _euler_steps(dt, sample_time):
+    """Step lengths for one advance over dt: one step when dt <= sample_time (the normal tick),
+    else equal steps no longer than sample_time. The stability bounds (0 < L1 < 2/delta, spectral
+    radius of I + delta (W - L2 C) < 1) hold for steps <= delta only, and a stalled input (a late
+    odometry sample after a hiccup) must not turn one long Euler step into an overshoot."""
+    n = 1 if dt <= sample_time * (1.0 + 1e-9) else math.ceil(dt / sample_time)
+    return (dt / n,) * n
 
 
 def _grad_dot_b1u(grad, u):
@@ -70,10 +81,11 @@ class UnknownDisturbanceObserver:
     estimate_state = estimate
 
     def advance(self, xi, u, dt):
-        """z <- z + dt z'(xi, u), with z1' = -l1 (B2 (q1 + z1) + B1 u)."""
+        """z <- z + dt z'(xi, u), with z1' = -l1 (B2 (q1 + z1) + B1 u); see _euler_steps."""
         s, grad = _s_and_grad(xi)
-        d_hat = self.z + self.gain * s
-        self.z += dt * (-self.gain * (d_hat + _grad_dot_b1u(grad, u)))
+        b1u = _grad_dot_b1u(grad, u)
+        for h in _euler_steps(dt, self.sample_time):
+            self.z += h * (-self.gain * (self.z + self.gain * s + b1u))
 
     def state(self):
         return np.array([self.z])
@@ -150,8 +162,10 @@ class HarmonicDisturbanceObserver:
     def advance(self, xi, u, dt):
         """z2' = (W - L2 C) z2 + W q2 - L2 (C q2 + ds/dxi B1 u)   (seed 000, Case 2)."""
         s, grad = _s_and_grad(xi)
-        d_hat = self.z + self.L * s
-        self.z = self.z + dt * (self.W @ d_hat - self.L * (self.C[0] @ d_hat + _grad_dot_b1u(grad, u)))
+        b1u = _grad_dot_b1u(grad, u)
+        for h in _euler_steps(dt, self.sample_time):
+            d_hat = self.z + self.L * s
+            self.z = self.z + h * (self.W @ d_hat - self.L * (self.C[0] @ d_hat + b1u))
 
     def state(self):
         return self.z.copy()
