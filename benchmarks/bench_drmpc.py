@@ -1,148 +1,252 @@
-"""DRMPC solve-time benchmark (seed 000): our CasADi NLP in a closed loop, and the same NLPs solved
-by scipy's SLSQP (the closest thing to the seed's fmincon 'sqp') as the baseline, in one process.
+#!/usr/bin/env python3
+"""Closed-loop solve-time benchmark of the DRMPC (seed 000) against a SciPy SLSQP baseline.
 
-    .venv/bin/python benchmarks/bench_drmpc.py [--horizon 80] [--ticks 400] [--baseline-ticks 20]
-        [--solver ipopt] [--json out.json]
+    .venv/bin/python benchmarks/bench_drmpc.py [--ticks 400] [--baseline-ticks 30] [--horizon 80]
+                                               [--solver NAME] [--json out.json]
 
-The loop: RK4 plant (10 substeps per delta) with d_v = 0.2 sin(t) + 0.1 sin(2t + 0.5), leader
-v_r = 0.3, w_r = 0.1 from the origin, follower from (-0.6, -0.8, 0), DOB2 (poles -2..-3.5).
-SLSQP gets exact gradients and Jacobians from CasADi (single shooting over the 2N inputs, same
-cost, same diamond rows, same feasibility rows as active in that tick), started from the same
-shifted plan; it is timed on `--baseline-ticks` of the recorded ticks spread over the run.
-The seed reports fmincon at 0.34 s per solve on average.
+1. Closed loop, in process: plant = RK4 of the head-point kinematics (models/unicycle.py), 10
+   substeps per delta, disturbance d_v = 0.2 sin t + 0.1 sin(2t + 0.5) (held per substep at its
+   midpoint); leader = closed-form circle from (0, 0, 0) with v_r = 0.3, w_r = 0.1; follower from
+   (-0.6, -0.8, 0); DOB2 = HarmonicDisturbanceObserver([1, 2], delta, poles [-2, -2.5, -3, -3.5]),
+   used per tick as advance(prev_xi, prev_cmd, delta) then estimate(xi). Every solve() is timed
+   (its own wall time, fallbacks included), every NLP input (p_rf, theta_rf, u_r, d_hat, whether
+   the feasibility rows were on) is recorded.
+2. Baseline: the SAME NLPs, for --baseline-ticks recorded inputs spread evenly over the run,
+   solved by scipy.optimize.minimize(method='SLSQP') -- the nearest thing here to the seed's
+   fmincon 'sqp'. Like the seed's MATLAB code it optimises the input sequence only (single
+   shooting), starts from the leader input [v_r, w_r] repeated, and gets EXACT gradients and
+   constraint Jacobians from CasADi (generated once), not finite differences. The same ticks are
+   also solved by our controller from a cold start, for an apples-to-apples figure.
 """
 import argparse
 import json
+import math
+import os
 import sys
 import time
-from pathlib import Path
 
-import casadi as ca
 import numpy as np
-import scipy.optimize
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from dob_control_ros.controllers.drmpc import DisturbanceRejectionMPC, DrmpcParams  # noqa: E402
-from dob_control_ros.models import unicycle as uc  # noqa: E402
-from dob_control_ros.observers.wmr_dob import make_wmr_observer  # noqa: E402
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
+
+import casadi as ca  # noqa: E402
+from scipy.optimize import minimize  # noqa: E402
+
+from dob_control_ros.controllers.drmpc import (FALLBACKS, DisturbanceRejectionMPC,  # noqa: E402
+                                               DrmpcParams)
+from dob_control_ros.models.unicycle import (follower_rate, leader_closed_form,  # noqa: E402
+                                             rk4_step, tracking_error)
+from dob_control_ros.observers.wmr_dob import HarmonicDisturbanceObserver  # noqa: E402
+
+SEED_FMINCON_MEAN_S = 0.34   # seed 000, "Extension 1": average fmincon solve time at N = 80
+COST_RTOL = 1e-4             # SLSQP and our optimum must agree to this relative cost difference
 
 
-def closed_loop(mpc, ticks, delta=0.05, rho=0.2):
-    obs = make_wmr_observer('dob2', delta)
-    dist = lambda t: 0.2 * np.sin(t) + 0.1 * np.sin(2 * t + 0.5)  # noqa: E731
-    xi, u_r = np.array([-0.6, -0.8, 0.0]), np.array([0.3, 0.1])
+def disturbance(t):
+    return 0.2 * math.sin(t) + 0.1 * math.sin(2.0 * t + 0.5)
+
+
+def closed_loop(mpc, ticks, u_r=(0.3, 0.1), xi0=(-0.6, -0.8, 0.0), substeps=10):
+    prm = mpc.params
+    dt, rho = prm.sample_time, prm.rho
+    u_r = np.asarray(u_r, dtype=float)
+    xi = np.asarray(xi0, dtype=float)
+    obs = HarmonicDisturbanceObserver([1.0, 2.0], dt, poles=[-2.0, -2.5, -3.0, -3.5])
     obs.reset(xi)
-    prev, rows = None, []
+    prev = None
+    rec = []
     for k in range(ticks):
-        t = k * delta
+        t = k * dt
         if prev is not None:
-            obs.advance(prev[0], prev[1], delta)
+            obs.advance(prev[0], prev[1], dt)
         d_hat = obs.estimate(xi)
-        p_rf, th = uc.tracking_error(uc.leader_closed_form(np.zeros(3), u_r, t), xi)
-        res = mpc.solve(p_rf, th, u_r, d_hat)
-        rows.append(dict(p_rf=p_rf, theta_rf=th, u_r=u_r, d_hat=d_hat, res=res))
+        p_rf, th_rf = tracking_error(leader_closed_form(np.zeros(3), u_r, t), xi)
+        active_before = mpc.feasibility_active
+        res = mpc.solve(p_rf, th_rf, u_r, d_hat)
+        rec.append(dict(p_rf=p_rf, theta_rf=th_rf, d_hat=d_hat, d_true=disturbance(t),
+                        feas_on=bool(active_before and prm.feasibility_enabled), res=res))
         prev = (xi.copy(), res.command.copy())
-        for j in range(10):
-            xi = uc.rk4_step(uc.follower_rate, xi, delta / 10, res.command, dist(t + (j + 0.5) * delta / 10), rho)
-    return rows
+        h = dt / substeps
+        for j in range(substeps):
+            xi = rk4_step(follower_rate, xi, h, res.command, disturbance(t + (j + 0.5) * h), rho)
+    return rec, u_r
 
 
 class SlsqpBaseline:
-    """The same NLP, single shooting, for scipy.optimize.minimize(method='SLSQP')."""
+    """The MPC NLP in single shooting for scipy SLSQP, with CasADi-generated exact derivatives."""
 
-    def __init__(self, p: DrmpcParams):
-        N, dt = p.horizon_steps, p.sample_time
-        U = ca.SX.sym('U', 2 * N)
+    def __init__(self, prm, r, eps):
+        N, dt, rho, a, b = prm.horizon_steps, prm.sample_time, prm.rho, prm.a, prm.b
+        Pm, Qm = ca.DM(np.asarray(prm.P, float)), ca.DM(np.asarray(prm.Q, float))
+        U = ca.SX.sym('U', 2 * N)     # [v_0, w_0, v_1, w_1, ...]
         par = ca.SX.sym('par', 6)
-        x = ca.vertcat(par[0], par[1], par[2])
-        J, feas = 0, []
+        px, py, th = par[0], par[1], par[2]
+        vr, wr, d = par[3], par[4], par[5]
+        J, lin, feas = 0, [], []
         for k in range(N):
             v, w = U[2 * k], U[2 * k + 1]
-            urf = ca.vertcat(par[3] * ca.cos(x[2]) - v, par[3] * ca.sin(x[2]) - p.rho * w)
-            J += ca.mtimes([x[:2].T, ca.DM(p.P), x[:2]]) + ca.mtimes([urf.T, ca.DM(p.Q), urf])
-            x = ca.vertcat(x[0] + dt * (w * x[1] + urf[0]), x[1] + dt * (-w * x[0] + urf[1]), x[2] + dt * (par[4] - w))
-            if k + 1 < N:
-                feas.append((p.feasibility_r * N / (k + 1)) ** 2 - ca.sumsqr(x[:2]))
-        J += p.terminal_weight * ca.sumsqr(x[:2])
-        feas.append(p.feasibility_epsilon ** 2 - ca.sumsqr(x[:2]))
-        dia = []
-        for k in range(N):
-            vt, wt = (U[2 * k] - par[5]) / p.a, U[2 * k + 1] / p.b
-            dia += [1 - vt - wt, 1 - vt + wt, 1 + vt - wt, 1 + vt + wt]   # the four linear faces
-        self.f = ca.Function('f', [U, par], [J, ca.gradient(J, U)])
-        g_f, g_d = ca.vertcat(*feas), ca.vertcat(*dia)
-        self.gf = ca.Function('gf', [U, par], [g_f, ca.jacobian(g_f, U)])
-        self.gd = ca.Function('gd', [U, par], [g_d, ca.jacobian(g_d, U)])
+            p = ca.vertcat(px, py)
+            urf = ca.vertcat(vr * ca.cos(th) - v, vr * ca.sin(th) - rho * w)
+            J += ca.mtimes([p.T, Pm, p]) + ca.mtimes([urf.T, Qm, urf])
+            if k >= 1:
+                feas.append((r * N / k) ** 2 - (px ** 2 + py ** 2))
+            vt, wt = (v - d) / a, w / b
+            lin += [1 - (vt + wt), 1 - (vt - wt), 1 + (vt + wt), 1 + (vt - wt)]   # >= 0
+            px, py, th = (px + dt * (w * py + urf[0]), py + dt * (-w * px + urf[1]),
+                          th + dt * (wr - w))
+        J += prm.terminal_weight * (px ** 2 + py ** 2)
+        feas.append(eps ** 2 - (px ** 2 + py ** 2))
+        g_lin, g_feas = ca.vertcat(*lin), ca.vertcat(*feas)
+        self.N = N
+        self.f = ca.Function('f', [U, par], [J, ca.gradient(J, U)]).expand()
+        self.glin = ca.Function('gl', [U, par], [g_lin, ca.jacobian(g_lin, U)]).expand()
+        self.gfeas = ca.Function('gf', [U, par], [g_feas, ca.jacobian(g_feas, U)]).expand()
 
-    def solve(self, par, u0, feasibility_active):
-        fun = lambda u: [np.asarray(a).ravel() for a in self.f(u, par)]  # noqa: E731
-        cons = [{'type': 'ineq', 'fun': lambda u: np.asarray(self.gd(u, par)[0]).ravel(),
-                 'jac': lambda u: np.asarray(self.gd(u, par)[1])}]
-        if feasibility_active:
-            cons.append({'type': 'ineq', 'fun': lambda u: np.asarray(self.gf(u, par)[0]).ravel(),
-                         'jac': lambda u: np.asarray(self.gf(u, par)[1])})
+    def solve(self, p_rf, theta_rf, u_r, d_hat, feas_on, maxiter=1000):
+        par = np.array([p_rf[0], p_rf[1], theta_rf, u_r[0], u_r[1], d_hat])
+
+        def fun(u):
+            f, gr = self.f(u, par)
+            return float(f), np.asarray(gr, float).ravel()
+
+        cons = [{'type': 'ineq', 'fun': lambda u: np.asarray(self.glin(u, par)[0], float).ravel(),
+                 'jac': lambda u: np.asarray(self.glin(u, par)[1], float)}]
+        if feas_on:
+            cons.append({'type': 'ineq',
+                         'fun': lambda u: np.asarray(self.gfeas(u, par)[0], float).ravel(),
+                         'jac': lambda u: np.asarray(self.gfeas(u, par)[1], float)})
+        u0 = np.tile([u_r[0], u_r[1]], self.N)    # the seed's u_f0 = [v_r, w_r]
         t0 = time.perf_counter()
-        r = scipy.optimize.minimize(lambda u: fun(u)[0][0], u0, jac=lambda u: fun(u)[1], constraints=cons,
-                                    method='SLSQP', options={'maxiter': 500, 'ftol': 1e-9})
-        return time.perf_counter() - t0, float(r.fun), bool(r.success)
+        sol = minimize(fun, u0, jac=True, method='SLSQP', constraints=cons,
+                       options={'maxiter': maxiter, 'ftol': 1e-10})
+        el = time.perf_counter() - t0
+        viol = 0.0
+        for c in cons:
+            viol = max(viol, float(np.max(-c['fun'](sol.x))))
+        return dict(time=el, cost=float(sol.fun), success=bool(sol.success), nit=int(sol.nit),
+                    message=str(sol.message), viol=viol, u0=sol.x[0:2].copy())
 
 
-def stats(x):
-    x = np.asarray(x) * 1e3
-    return {'n': int(x.size), 'min_ms': float(x.min()), 'p50_ms': float(np.median(x)),
-            'p90_ms': float(np.percentile(x, 90)), 'p99_ms': float(np.percentile(x, 99)),
-            'max_ms': float(x.max()), 'mean_ms': float(x.mean())}
+def dist(x_s):
+    x = np.asarray(x_s, float) * 1e3
+    return dict(min=float(x.min()), p50=float(np.percentile(x, 50)),
+                p90=float(np.percentile(x, 90)), p99=float(np.percentile(x, 99)),
+                max=float(x.max()), mean=float(x.mean()), n=int(x.size))
+
+
+def fmt(name, d):
+    return (f'{name:<26s} n={d["n"]:4d}  min {d["min"]:8.3f}  p50 {d["p50"]:8.3f}  '
+            f'p90 {d["p90"]:8.3f}  p99 {d["p99"]:8.3f}  max {d["max"]:8.3f}  '
+            f'mean {d["mean"]:8.3f}  [ms]')
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument('--horizon', type=int, default=80)
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--ticks', type=int, default=400)
-    ap.add_argument('--baseline-ticks', type=int, default=20)
-    ap.add_argument('--solver', default='ipopt')
-    ap.add_argument('--json')
-    a = ap.parse_args(argv)
-    params = DrmpcParams(horizon_steps=a.horizon, solver=a.solver, time_budget_fraction=0.4)
-    mpc = DisturbanceRejectionMPC(params)
-    rows = closed_loop(mpc, a.ticks)
-    ours = [r['res'].solve_time_s for r in rows]
-    fallbacks = {}
-    for r in rows:
-        fallbacks[r['res'].fallback] = fallbacks.get(r['res'].fallback, 0) + 1
-    active = float(np.mean([r['res'].feasibility_active for r in rows]))
+    ap.add_argument('--baseline-ticks', type=int, default=30)
+    ap.add_argument('--horizon', type=int, default=80)
+    ap.add_argument('--solver', default=None, help='DrmpcParams.solver (default: its default)')
+    ap.add_argument('--json', default=None, help='write the figures to this file')
+    args = ap.parse_args(argv)
 
-    base = SlsqpBaseline(params)
-    idx = np.linspace(1, len(rows) - 1, min(a.baseline_ticks, len(rows) - 1)).astype(int)
-    b_times, cost_gap, b_ok = [], [], 0
+    kw = {'horizon_steps': args.horizon}
+    if args.solver:
+        kw['solver'] = args.solver
+    prm = DrmpcParams(**kw)
+    t0 = time.perf_counter()
+    mpc = DisturbanceRejectionMPC(prm)
+    build_s = time.perf_counter() - t0
+    rec, u_r = closed_loop(mpc, args.ticks)
+    times = [r['res'].solve_time_s for r in rec]
+    fb = {k: sum(r['res'].fallback == k for r in rec) for k in FALLBACKS}
+    err = np.array([np.linalg.norm(r['p_rf']) for r in rec])
+    half = len(err) // 2
+    first_active = next((i for i, r in enumerate(rec) if r['res'].feasibility_active), None)
+    ours = dist(times)
+    ours_iter = [r['res'].iterations for r in rec]
+
+    # Baseline on evenly spread recorded ticks (tick 0, the cold transient, included).
+    nb = max(0, min(args.baseline_ticks, len(rec)))
+    idx = sorted(set(np.linspace(0, len(rec) - 1, nb).round().astype(int).tolist())) if nb else []
+    base = SlsqpBaseline(prm, prm.feasibility_r, prm.feasibility_epsilon)
+    cold = DisturbanceRejectionMPC(prm)
+    sl_t, cold_t, dcost, rows = [], [], [], []
     for i in idx:
-        r, prev = rows[i], rows[i - 1]['res']
-        par = np.r_[r['p_rf'], r['theta_rf'], r['u_r'], r['d_hat']]
-        plan = prev.u_tilde_plan if prev.u_tilde_plan is not None else np.tile(r['u_r'], (a.horizon, 1))
-        u0 = np.r_[plan[1:], plan[-1:]].ravel()          # the same shifted warm start
-        active_here = rows[i - 1]['res'].feasibility_active
-        t, cost, ok = base.solve(par, u0, active_here)
-        b_times.append(t)
-        b_ok += ok
-        if r['res'].fallback == 'none':
-            cost_gap.append(abs(cost - r['res'].cost) / max(1e-9, abs(r['res'].cost)))
-    so, sb = stats(ours), stats(b_times)
-    out = {'horizon': a.horizon, 'solver': a.solver, 'ours': so, 'slsqp': sb,
-           'ratio_p50_slsqp_over_ours': sb['p50_ms'] / so['p50_ms'], 'fallbacks': fallbacks,
-           'feasibility_active_fraction': active, 'slsqp_success': f'{b_ok}/{len(idx)}',
-           'max_relative_cost_gap': float(max(cost_gap)) if cost_gap else None,
-           'seed_fmincon_mean_ms': 340.0}
-    print(f'DRMPC N={a.horizon}, delta=0.05 s, {a.ticks} closed-loop ticks, solver {a.solver}')
-    for name, s in (('ours (CasADi ' + a.solver + ')', so), ('SLSQP baseline (scipy)', sb)):
-        print(f"  {name:<28} n={s['n']:4d}  min {s['min_ms']:7.2f}  p50 {s['p50_ms']:7.2f}  p90 {s['p90_ms']:7.2f}"
-              f"  p99 {s['p99_ms']:7.2f}  max {s['max_ms']:7.2f}  mean {s['mean_ms']:7.2f} ms")
-    print(f"  ratio of medians SLSQP / ours: {out['ratio_p50_slsqp_over_ours']:.1f}x;"
-          f"  seed's fmincon: mean 340 ms")
-    print(f"  targets: p50 <= 5 ms -> {'met' if so['p50_ms'] <= 5 else 'MISSED'};"
-          f"  p99 < delta = 50 ms -> {'met' if so['p99_ms'] < 50 else 'MISSED'}")
-    print(f"  fallbacks {fallbacks}; feasibility active {100 * active:.0f} % of ticks;"
-          f" SLSQP success {out['slsqp_success']}; max relative cost gap {out['max_relative_cost_gap']}")
-    if a.json:
-        Path(a.json).write_text(json.dumps(out, indent=2))
+        r = rec[i]
+        b = base.solve(r['p_rf'], r['theta_rf'], u_r, r['d_hat'], r['feas_on'])
+        cold.reset()
+        cold.feasibility_active = r['feas_on']
+        rc = cold.solve(r['p_rf'], r['theta_rf'], u_r, r['d_hat'])
+        ours_cost = r['res'].cost if r['res'].fallback == 'none' else float('nan')
+        sl_t.append(b['time'])
+        cold_t.append(rc.solve_time_s)
+        rel = (b['cost'] - ours_cost) / max(1.0, abs(ours_cost))
+        dcost.append(rel)
+        rows.append(dict(tick=i, feas_on=r['feas_on'], ours_cost=ours_cost,
+                         ours_cold_cost=rc.cost, slsqp_cost=b['cost'], rel_diff=rel,
+                         slsqp_success=b['success'], slsqp_nit=b['nit'], slsqp_viol=b['viol'],
+                         slsqp_message=b['message'], du0=float(np.max(np.abs(
+                             b['u0'] - r['res'].u_tilde0)))))
+    sl = dist(sl_t) if sl_t else None
+    cd = dist(cold_t) if cold_t else None
+
+    print(f'DRMPC closed loop: N = {prm.horizon_steps}, delta = {prm.sample_time} s, '
+          f'solver = {prm.solver}, ticks = {len(rec)}, build {build_s:.2f} s')
+    print(f'  r = {prm.feasibility_r:.4f} m, epsilon = {prm.feasibility_epsilon:.4f} m, '
+          f'time budget {prm.time_budget_s * 1e3:.1f} ms per attempt')
+    print(fmt('ours (closed loop, warm)', ours))
+    print(f'  iterations per tick: median {np.median(ours_iter):.0f}, max {max(ours_iter)}; '
+          f'robust-solver retries {mpc.counters["retries"]}')
+    if cd:
+        print(fmt('ours (same ticks, cold)', cd))
+    if sl:
+        print(fmt('SLSQP (same ticks, cold)', sl))
+        ok = [r for r in rows if r['slsqp_success'] and math.isfinite(r['rel_diff'])]
+        print(f'  SLSQP: exact CasADi gradients/Jacobians, single shooting, start [v_r, w_r]; '
+              f'success {sum(r["slsqp_success"] for r in rows)}/{len(rows)}, '
+              f'max constraint violation {max(r["slsqp_viol"] for r in rows):.2e}')
+        print(f'  ratio of medians SLSQP / ours(warm) = {sl["p50"] / ours["p50"]:.1f}x, '
+              f'SLSQP / ours(cold) = {sl["p50"] / cd["p50"]:.1f}x')
+        if ok:
+            rd = np.array([r['rel_diff'] for r in ok])
+            print(f'  cost difference (SLSQP - ours) / max(1, |ours|): max |.| = '
+                  f'{np.max(np.abs(rd)):.2e}, mean {np.mean(rd):.2e} over {len(ok)} ticks; '
+                  f'max |u0 difference| = {max(r["du0"] for r in ok):.2e}; agree within '
+                  f'{COST_RTOL:g}: {bool(np.max(np.abs(rd)) <= COST_RTOL)}')
+    n_act = sum(r['res'].feasibility_active for r in rec)
+    print(f'  feasibility rows active on {n_act}/{len(rec)} ticks (first at tick {first_active})')
+    print(f'  fallbacks: {fb}, projected: {mpc.counters["projected"]}')
+    for i in np.argsort(times)[::-1][:3]:
+        res = rec[i]['res']
+        print(f'  slow tick {i:4d}: {res.solve_time_s * 1e3:7.2f} ms, fallback {res.fallback}, '
+              f'{res.iterations} it, {res.status[:110]}')
+    print(f'  tracking: |p_rf| RMS over last half = {np.sqrt(np.mean(err[half:] ** 2)):.2e} m, '
+          f'final {err[-1]:.2e} m')
+    print(f'  median within 5 ms: {ours["p50"] <= 5.0}; p99 below delta '
+          f'({prm.sample_time * 1e3:.0f} ms): {ours["p99"] < prm.sample_time * 1e3}')
+    line = f'  seed reference: fmincon (MATLAB, sqp) mean {SEED_FMINCON_MEAN_S:.2f} s at N = 80'
+    if prm.horizon_steps == 80:
+        line += (f'; ours mean {ours["mean"]:.3f} ms -> '
+                 f'{SEED_FMINCON_MEAN_S * 1e3 / ours["mean"]:.0f}x faster (different machine '
+                 'and language: indicative only)')
+    print(line)
+
+    if args.json:
+        out = dict(horizon=prm.horizon_steps, solver=prm.solver, ticks=len(rec),
+                   sample_time=prm.sample_time, r=prm.feasibility_r,
+                   epsilon=prm.feasibility_epsilon,
+                   ours=ours, ours_cold=cd, slsqp=sl,
+                   ratio_medians_slsqp_over_ours=(sl['p50'] / ours['p50']) if sl else None,
+                   feasibility_active_fraction=float(np.mean([r['res'].feasibility_active
+                                                              for r in rec])),
+                   first_active_tick=first_active, fallbacks=fb,
+                   projected=mpc.counters['projected'], retries=mpc.counters['retries'],
+                   rms_last_half=float(np.sqrt(np.mean(err[half:] ** 2))),
+                   seed_fmincon_mean_s=SEED_FMINCON_MEAN_S, baseline=rows,
+                   slsqp_gradients='exact (CasADi)')
+        with open(args.json, 'w') as f:
+            json.dump(out, f, indent=1)
+        print(f'  wrote {args.json}')
     return 0
 
 

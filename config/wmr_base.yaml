@@ -70,7 +70,7 @@ drmpc_controller:
       dob2_frequencies: [1.0, 2.0]
       dob2_poles: [-2.0, -2.5, -3.0, -3.5]
     solver:
-      name: ipopt             # warm-started IPOPT, exact Hessian: p50 2.7 ms, p99 6.3 ms at N = 80 here
+      name: sqp_qrqp+ipopt    # SQP + qrqp warm, IPOPT on failure or cold (controllers/drmpc.py)
       max_iter: 100
       time_budget_fraction: 0.4   # per attempt; primary + relaxed retry stay within delta
     odom_timeout_s: 0.5

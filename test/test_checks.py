@@ -213,7 +213,7 @@ def make_run(run_dir, kind='dob1', checks_cfg=None, true_stamp_shift_ns=0,
             else:
                 obs.reset(xi)
         elif event == 'advance':
-            obs.advance(prev_xi, prev_cmd, dt)
+            obs.advance(prev_xi, prev_cmd, dt, xi)
         if event != 'none':
             d_hat[k] = float(obs.estimate(xi))
             previous = (d_hat[k] if kind == 'dob1' else

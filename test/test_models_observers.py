@@ -169,25 +169,43 @@ def test_disturbance_signals_are_bounded_and_reproducible():
 
 
 @pytest.mark.parametrize('kind', ['dob1', 'dob2'])
-def test_long_advance_is_split_into_steps_no_longer_than_delta(kind):
-    # After a stall (odometry 0.3 s late) one Euler step of 0.3 s would leave the stability region
-    # (DOB1: 1 - 0.3 L1 = -2); the advance is split into steps <= delta instead.
-    a, b = make_wmr_observer(kind, 0.05), make_wmr_observer(kind, 0.05)
-    xi, u = np.array([0.4, -0.2, 0.3]), np.array([0.3, 0.1])
-    a.reset(xi, None)
-    b.reset(xi, None)
-    a.advance(xi, u, 0.3)
+def test_long_advance_after_a_stall_follows_the_path(kind):
+    # Odometry 0.3 s late: one Euler step of 0.3 s would leave the stability region (DOB1:
+    # 1 - 0.3 L1 = -2). The advance is split into steps <= delta along the path from xi to xi_next;
+    # on a straight path (w = 0) that equals six normal ticks with the intermediate states.
+    d, u = 0.15, np.array([0.3, 0.0])
+    path = [np.array([2.0, 3.5, 0.3])]
     for _ in range(6):
-        b.advance(xi, u, 0.05)
-    np.testing.assert_allclose(a.state(), b.state(), rtol=1e-12, atol=1e-12)
-    obs = make_wmr_observer(kind, 0.05)
-    obs.reset(xi, None)
-    for _ in range(40):   # repeated stalls: converges to the fixed point of the frozen-input dynamics
-        obs.advance(xi, u, 0.3)
-    b1u = _s_and_grad(xi)[1] @ uc.B1(xi[2], RHO) @ u
-    if kind == 'dob1':
-        expected = -b1u                                           # z' = -L1 (d_hat + b1u) = 0
-    else:
-        d = np.linalg.solve(obs.W - np.outer(obs.L, obs.C), obs.L * b1u)   # W d - L (C d + b1u) = 0
-        expected = float(obs.C[0] @ d)
-    assert obs.estimate(xi) == pytest.approx(expected, abs=1e-6)
+        path.append(path[-1] + 0.05 * uc.follower_rate(path[-1], u, d, RHO))
+    a, b = make_wmr_observer(kind, 0.05), make_wmr_observer(kind, 0.05)
+    a.reset(path[0], None)
+    b.reset(path[0], None)
+    a.advance(path[0], u, 0.3, path[-1])
+    for k in range(6):
+        b.advance(path[k], u, 0.05, path[k + 1])
+    np.testing.assert_allclose(a.state(), b.state(), rtol=1e-10, atol=1e-12)
+    assert a.estimate(path[-1]) == pytest.approx(b.estimate(path[-1]), abs=1e-12)
+
+
+@pytest.mark.parametrize('kind', ['dob1', 'dob2'])
+def test_stall_on_a_curve_does_not_upset_the_estimate(kind):
+    # Far from the origin (|p| ~ 5 m, where s(xi) and its heading derivative are large) and turning:
+    # a 0.3 s gap between samples must leave the estimate close to what 0.05 s ticks give.
+    d, u = 0.1, np.array([0.3, 0.3])
+    obs_gap, obs_ticks = make_wmr_observer(kind, 0.05), make_wmr_observer(kind, 0.05)
+    xi = np.array([3.0, 4.0, 1.0])
+    obs_gap.reset(xi, None)
+    obs_ticks.reset(xi, None)
+    for _ in range(60):     # converge on the constant disturbance first
+        nxt = uc.rk4_step(uc.follower_rate, xi, 0.05, u, d, RHO)
+        obs_gap.advance(xi, u, 0.05, nxt)
+        obs_ticks.advance(xi, u, 0.05, nxt)
+        xi = nxt
+    path = [xi]
+    for _ in range(6):
+        path.append(uc.rk4_step(uc.follower_rate, path[-1], 0.05, u, d, RHO))
+    obs_gap.advance(path[0], u, 0.3, path[-1])
+    for k in range(6):
+        obs_ticks.advance(path[k], u, 0.05, path[k + 1])
+    assert abs(obs_gap.estimate(path[-1]) - obs_ticks.estimate(path[-1])) < 0.01
+    assert abs(obs_gap.estimate(path[-1]) - d) < 0.02

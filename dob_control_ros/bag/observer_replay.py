@@ -28,7 +28,8 @@ At every control tick k (status ``tick`` = k, one DiagnosticStatus per tick on
                       None else previous)``; DOB2: ``reset(xi, previous)``, None on the first
                       reset = zero state; none: ``reset(xi)``.)
      * ``'advance'``: ``observer.advance(prev_xi, u, observer_dt)`` with u = (observer_u_v,
-       observer_u_w) when the status has them (observer.input = measured), else prev_cmd; then
+       observer_u_w) when the status has them (observer.input = measured), else prev_cmd, and the
+       tick's xi as xi_next; then
                       ``d_hat = observer.estimate(xi)``; ``observer_dt`` (status key, float s)
                       is the dt actually used (the node computes it from the odom stamps).
      * ``'none'``:    no observer call, no estimate this tick (e.g. input rejected).
@@ -240,7 +241,7 @@ def replay_messages(msgs, params):
                 u = prev_cmd
                 if 'observer_u_v' in st:  # observer.input = measured: the input the node used
                     u = (parse_float(st['observer_u_v']), parse_float(st['observer_u_w']))
-                observer.advance(prev_xi, u, dt)
+                observer.advance(prev_xi, u, dt, xi)
             d_hat = float(observer.estimate(xi))
             previous = observer.estimate_state(xi)
             try:

@@ -13,35 +13,60 @@ free of the disturbance (the compound execution removes it).
     min  sum_{k=0}^{N-1} p[k]' P p[k] + u_rf[k]' Q u_rf[k]  +  terminal_weight ||p[N]||^2
     s.t. u~_f[k] - [d_hat, 0] in U = {|u|/a + |w|/b <= 1}           (k = 0..N-1)
          ||p[k]||^2 <= (r N / k)^2                                 (k = 1..N-1)
-         ||p[N]||^2 <= epsilon^2                                    (implies the k = N row, eps <= r)
+         ||p[N]||^2 <= epsilon^2                        (implies the k = N row, as eps <= r)
 
 The diamond is written as two two-sided linear rows per k, -1 <= (v_k - d_hat)/a +- w_k/b <= 1,
 i.e. exactly the four linear inequalities +-(v_k - d_hat)/a +- w_k/b <= 1 (no fabs: see DESIGN.md).
 The feasibility rows are smooth squared norms. The executed command is the compound input
 u_f = u~_f*(0) - [d_hat, 0] (seed 000, "Compound Execution").
 
-Extension 1 of the seed (short horizons): the feasibility rows start switched off (upper bound +inf,
-same prebuilt solver, no rebuild); after every successful solve the predicted trajectory is checked
-against them and, the first time it satisfies them, they are switched on and stay on until reset().
+Extension 1 of the seed (short horizons): the feasibility rows start switched off (upper bound
++inf, same prebuilt solver, no rebuild); after every successful solve the predicted trajectory
+is checked against them and, the first time it satisfies them, they are switched on and stay on
+until reset().
 
-Solver (measured on this 2-core machine, closed loop of benchmarks/bench_drmpc.py; see the report and
-``SOLVER_NOTES`` below): multiple shooting, stage-ordered variables [x0, u0, x1, ..., xN], SX
-(expand), exact Hessian, solved by CasADi's ``fatrop`` (structure-exploiting interior point),
-warm-started from the shifted previous primal solution.
-Alternatives kept selectable through ``DrmpcParams.solver`` for the comparison.
+Solver. Multiple shooting, variables stage-ordered [x0, u0, x1, u1, ..., xN] (5N + 3), SX with
+expand, exact Hessian. Default ``solver='sqp_qrqp+ipopt'``:
+  * warm ticks: CasADi ``sqpmethod`` + ``qrqp`` (sparse active-set QP), started from the shifted
+    previous primal solution and the multipliers of its active rows (1 SQP iteration typical);
+  * if that fails (or hits its share of the time budget), IPOPT from the same primal-dual point;
+  * cold ticks (first call, after reset() or a stop): IPOPT from a rollout of the saturated local
+    feedback law (see _cold_guess), IPOPT options tuned separately for cold and warm starts.
+Every solver is stopped at the deadline by an nlpsol iteration_callback (IPOPT's max_wall_time is
+only a backstop), and the qrqp iteration limit bounds the length of one SQP iteration.
+Measured with ``benchmarks/bench_drmpc.py --baseline-ticks 0 --solver S --horizon N`` (closed loop,
+400 ticks, this 2-core machine; solve-time median / p99 / max in ms):
+    S                 N = 80                 N = 8
+    sqp_qrqp+ipopt    0.80 / 1.6 / 8.2       0.24 / 0.45 / 2.5   no fallbacks (default)
+    ipopt             3.2 / 7.2 / 8.5        1.3 / 3.0 / 113     (1 shifted_plan at N = 8)
+    sqp_qrqp alone    0.80 / 1.6 / 9.0       0.26 / 0.45 / 2.1   fails from cold in hard states
+    sqp_osqp          1.4 / 57 / 122         0.33 / 0.68 / 2.3   osqp rejects non-convex QPs
+    fatrop            43 / 150 / 300         0.41 / 42 / 258     stalls (Riccati regularisation
+                                                                 of the indefinite Hessian)
+Single shooting (2N variables, dense Hessian; experiment outside this module): IPOPT 8.7 ms median
+at N = 80 (vs 3.2 multiple shooting), qrqp/qpoases unreliable at N = 80 (qpoases max 5 s).
+Convexified SQP ('regularize' / 'eigen-clip') lost quadratic convergence (30+ iterations).
+sqp_qrqp alone is as fast as the pair in steady state, but from a cold start it fails (stalls in
+'Search_Direction_Becomes_Too_Small' or hits limits, relaxed retry included) on 32/200 (N = 80) and
+26/200 (N = 8) random states (|p_rf| up to 4 m, any heading, |d_hat| <= 0.8) where IPOPT and the
+pair solve all 200: hence the pair. Interior-point multipliers are cleaned (inactive
+rows set to 0) before warm-starting qrqp, whose initial active set is read from their signs.
 
 Fallbacks (each counted in MpcResult.fallback and in ``DisturbanceRejectionMPC.counters``).
-A solve "fails" when the solver reports failure (infeasible, iteration limit, ...), its wall time
-exceeds the time budget (time_budget_fraction * delta), or the solution is not finite or violates a
-constraint by more than ``check_tol``. Then, in order:
-  1. 'shifted_plan': the previous plan shifted by one step per tick since it was computed, if
-     some of it is left and every remaining step still satisfies the input constraint with the
-     current d_hat;
-  2. 'relaxed': the same problem without the feasibility rows, cold-started from the leader input
-     (the seed's fmincon retry); the activation flag is kept (the rows are used again next tick);
-  3. 'stop': zero velocity command (u~_f(0) = [d_hat, 0]).
+A primary solve "fails" when the solver reports failure (infeasible, iteration limit, stopped at
+the deadline, exception), its wall time exceeds the time budget (time_budget_fraction * delta), or
+the solution is not finite or violates a constraint by more than ``check_tol``. Then, in order:
+  1. 'shifted_plan': the last computed plan shifted by one step per tick since it was computed,
+     if it is at most ``max_shifted_steps`` ticks old and every remaining step still satisfies the
+     input constraint with the current d_hat;
+  2. 'relaxed': the same problem without the feasibility rows, cold-started (the seed's fmincon
+     retry), with a fresh time budget; the activation flag is kept (rows on again next tick);
+  3. 'stop': zero velocity command (u~_f(0) = [d_hat, 0]); the last finite iterate is kept as the
+     next warm start, so a hard problem can converge over a few ticks while stopped.
+Worst-case wall time of one solve() is therefore about 2 x time_budget (0.8 delta by default).
 Finally the command is checked against the diamond; if solver tolerance puts it outside
-(|v|/a + |w|/b > 1) it is scaled onto the boundary and ``projected`` is set.
+(|v|/a + |w|/b > 1) it is scaled onto the boundary and ``projected`` is set (the NLP already uses
+1 - DIAMOND_MARGIN, so this is a last guard that should not trigger).
 """
 import math
 import time
@@ -50,8 +75,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import casadi as ca
 
+# The NLP's diamond is |.|/a + |.|/b <= 1 - DIAMOND_MARGIN, so that solver tolerances (IPOPT
+# relaxes bounds by ~1e-8) do not put the executed command outside the true set; the final
+# projection in solve() stays as the last guard.
+DIAMOND_MARGIN = 1e-7
 FALLBACKS = ('none', 'shifted_plan', 'relaxed', 'stop')
-SOLVERS = ('sqp_qrqp+ipopt', 'ipopt', 'sqp_qrqp', 'sqp_qpoases', 'sqp_osqp', 'fatrop')
+SOLVERS = ('sqp_qrqp+ipopt', 'ipopt', 'sqp_qrqp', 'sqp_osqp', 'fatrop')
 
 
 def _merge(base, extra):
@@ -59,6 +88,22 @@ def _merge(base, extra):
     for k, v in extra.items():
         out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
     return out
+
+
+def diamond_rows(v, w, d_hat, a, b):
+    """The two linear rows of the input set used in the NLP (numpy or CasADi arguments).
+
+    (v - d_hat, w) is in U = {|u|/a + |w|/b <= 1} iff both rows lie in [-1, 1], i.e. iff the four
+    linear inequalities +-(v - d_hat)/a +- w/b <= 1 hold.
+    """
+    vt = (v - d_hat) / a
+    wt = w / b
+    return vt + wt, vt - wt
+
+
+def in_diamond(v, w, a, b, tol=0.0):
+    """|v|/a + |w|/b <= 1 + tol (the seed's definition of U, with fabs)."""
+    return abs(v) / a + abs(w) / b <= 1.0 + tol
 
 
 def feasibility_radius(a, varrho, v_r_max, k1=1.0, k2=1.0):
@@ -83,6 +128,34 @@ def feasibility_radius(a, varrho, v_r_max, k1=1.0, k2=1.0):
     return (a - varrho) * (1.0 - lam) / kn
 
 
+class _Deadline(ca.Callback):
+    """nlpsol iteration callback that stops the solver once perf_counter() passes ``deadline``."""
+
+    def __init__(self):
+        ca.Callback.__init__(self)
+        self.deadline = float('inf')
+        self.construct('drmpc_deadline', {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return 'ret'
+
+    def get_sparsity_in(self, i):
+        # Only the return value matters; declare empty inputs so nothing is copied.
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        return [1 if time.perf_counter() > self.deadline else 0]
+
+
 @dataclass
 class DrmpcParams:
     sample_time: float = 0.05          # delta [s]
@@ -103,15 +176,17 @@ class DrmpcParams:
     k1: float = 1.0
     k2: float = 1.0
     epsilon_fraction: float = 1.0
-    # Solver.
-    solver: str = 'sqp_qrqp+ipopt'     # 'fast+robust' or a single solver, see SOLVERS
-    max_iter: int = 100                # robust (or single) solver
-    fast_max_iter: int = 15            # fast solver of a 'fast+robust' pair
+    # Solver (see the module docstring for the measured comparison).
+    solver: str = 'sqp_qrqp+ipopt'     # 'fast+robust' pair or a single solver, see SOLVERS
+    max_iter: int = 100                # robust (or single) solver iteration limit
+    fast_max_iter: int = 10            # SQP iteration limit of the fast solver of a pair
+    qp_max_iter: int = 10              # active-set iteration limit of each qrqp QP
+    time_budget_fraction: float = 0.4  # wall-time budget of the primary solve, fraction of delta
+    fast_budget_fraction: float = 0.3  # share of that budget the fast solver of a pair may use
     max_shifted_steps: int = 5         # fallback (1) is used for at most this many ticks in a row
-    time_budget_fraction: float = 0.5  # per solve attempt, fraction of delta
     tol: float = 1e-6
     check_tol: float = 1e-5            # accepted constraint violation of a returned solution
-    solver_options: dict = None        # merged (recursively) into the robust solver's options
+    solver_options: dict = None        # merged (recursively) into the robust solvers' options
     fast_solver_options: dict = None   # same for the fast solver
 
     @property
@@ -165,19 +240,19 @@ class DrmpcParams:
                 raise ValueError(f'{name} must be symmetric')
             ev = np.linalg.eigvalsh(0.5 * (M + M.T)).min()
             if pd and not ev > 0.0:
-                raise ValueError(f'{name} must be positive definite (min eigenvalue > 0), got {ev:g}')
+                raise ValueError(f'{name} must be positive definite (min eigenvalue > 0), '
+                                 f'got {ev:g}')
             if not pd and not ev >= 0.0:
                 raise ValueError(f'{name} must be positive semidefinite (min eigenvalue >= 0), '
                                  f'got {ev:g}')
         if not isinstance(self.feasibility_enabled, (bool, np.bool_)):
-            raise ValueError(f'feasibility_enabled must be a bool, got {self.feasibility_enabled!r}')
+            raise ValueError('feasibility_enabled must be a bool, '
+                             f'got {self.feasibility_enabled!r}')
+        finite('k1', 0.0)
+        finite('k2', 0.0)
         if self.r is None:
             finite('varrho', 0.0, self.a, lo_open=False, hi_open=True)
             finite('v_r_max', 0.0, self.a / math.sqrt(2.0), lo_open=False, hi_open=True)
-            finite('k1')
-            finite('k2')
-            if self.k1 == 0.0 and self.k2 == 0.0:
-                raise ValueError('k1, k2 must not both be 0')
         else:
             finite('r', 0.0)
         r = self.feasibility_r
@@ -187,11 +262,16 @@ class DrmpcParams:
             finite('epsilon', 0.0, r)
         if self.solver not in SOLVERS:
             raise ValueError(f'solver must be one of {SOLVERS}, got {self.solver!r}')
-        for name, lo in (('max_iter', 1), ('fast_max_iter', 1), ('max_shifted_steps', 0)):
+        for name, lo in (('max_iter', 1), ('fast_max_iter', 1), ('qp_max_iter', 1),
+                         ('max_shifted_steps', 0)):
             it = getattr(self, name)
             if isinstance(it, bool) or not isinstance(it, (int, np.integer)) or it < lo:
                 raise ValueError(f'{name} must be an integer >= {lo}, got {it!r}')
         finite('time_budget_fraction', 0.0)
+        finite('fast_budget_fraction', 0.0, 1.0)
+        for name in ('solver_options', 'fast_solver_options'):
+            if getattr(self, name) is not None and not isinstance(getattr(self, name), dict):
+                raise ValueError(f'{name} must be a dict or None')
         finite('tol', 0.0)
         finite('check_tol', 0.0)
         return self
@@ -215,11 +295,20 @@ class MpcResult:
 
 
 class DisturbanceRejectionMPC:
-    """DRMPC of seed 000. Build once; call solve() every delta; reset() to forget the past."""
+    """DRMPC of seed 000. Build once (NLP and solvers are created here, never per tick); call
+    solve(p_rf, theta_rf, u_r, d_hat) every delta; reset() to forget warm start, last plan and the
+    feasibility activation flag.
+
+    Public state: ``params`` (validated copy read at construction), ``N``, ``feasibility_active``
+    (Extension 1 flag; may be set by tools that replay recorded ticks), ``counters`` (dict: one
+    entry per fallback name, 'projected', 'solves', 'retries' = fast-solver failures retried by the
+    robust solver), ``rollout(p0, theta0, u_r, plan)`` (the MPC's Euler model) and
+    ``feasibility_satisfied(predicted_p_rf, tol)``.
+    """
 
     NX, NU, NP = 3, 2, 6
 
-    def __init__(self, params=None):
+    def __init__(self, params=None, warmup=True):
         self.params = (params or DrmpcParams()).validate()
         p = self.params
         self.N = int(p.horizon_steps)
@@ -230,6 +319,14 @@ class DisturbanceRejectionMPC:
         self.counters['projected'] = 0
         self.counters['solves'] = 0
         self.counters['retries'] = 0
+        self.reset()
+        if warmup:
+            # Two throw-away solves (cold: robust solver, then warm: fast solver) so that
+            # first-call allocations are not paid inside the control loop.
+            for _ in range(2):
+                self.solve([0.5, 0.5], 0.3, [0.3, 0.1], 0.0)
+            for k in self.counters:
+                self.counters[k] = 0
         self.reset()
 
     # ------------------------------------------------------------------ construction
@@ -253,36 +350,41 @@ class DisturbanceRejectionMPC:
         X = [ca.SX.sym(f'x{k}', nx) for k in range(N + 1)]
         U = [ca.SX.sym(f'u{k}', nu) for k in range(N)]
         zs, g, lbg, ubg, eq = [], [], [], [], []
-        # Row bookkeeping for warm-start shifting and feasibility switching.
-        g_kind = []                               # (stage, kind, comp)
+        g_kind = []                  # (stage, kind, component) per row: warm-start shifting
         feas_rows, feas_bounds = [], []
+
+        def add(expr, lo, hi, kind, stage):
+            n = expr.shape[0]
+            g.append(expr)
+            lbg.extend([lo] * n)
+            ubg.extend([hi] * n)
+            eq.extend([lo == hi] * n)
+            g_kind.extend((stage, kind, i) for i in range(n))
+
+        def add_feas(expr, bound, kind, stage):
+            add(expr, -ca.inf, ca.inf, kind, stage)     # switched on by the bound in ubg
+            feas_rows.append(len(lbg) - 1)
+            feas_bounds.append(bound)
+
         J = 0
+        dm = 1.0 - DIAMOND_MARGIN
         for k in range(N):
             zs += [X[k], U[k]]
             xn, urf = self._dynamics(X[k], U[k], par)
             pk = X[k][0:2]
             J += ca.mtimes([pk.T, Pm, pk]) + ca.mtimes([urf.T, Qm, urf])
-            # gap_k first, then the path rows of stage k (fatrop's required order).
-            g.append(X[k + 1] - xn); lbg += [0.0] * 3; ubg += [0.0] * 3; eq += [True] * 3
-            g_kind += [(k, 'gap', i) for i in range(3)]
+            # gap_k first, then the path rows of stage k (the order fatrop requires).
+            add(X[k + 1] - xn, 0.0, 0.0, 'gap', k)
             if k == 0:
-                g.append(X[0] - par[0:3]); lbg += [0.0] * 3; ubg += [0.0] * 3; eq += [True] * 3
-                g_kind += [(0, 'init', i) for i in range(3)]
-            vt = (U[k][0] - par[5]) / p.a
-            wt = U[k][1] / p.b
-            g.append(ca.vertcat(vt + wt, vt - wt)); lbg += [-1.0, -1.0]; ubg += [1.0, 1.0]
-            eq += [False, False]
-            g_kind += [(k, 'diamond', 0), (k, 'diamond', 1)]
+                add(X[0] - par[0:3], 0.0, 0.0, 'init', 0)
+            add(ca.vertcat(*diamond_rows(U[k][0], U[k][1], par[5], p.a, p.b)), -dm, dm,
+                'diamond', k)
             if k >= 1:
-                g.append(ca.sumsqr(pk)); lbg += [-ca.inf]; ubg += [ca.inf]; eq += [False]
-                feas_rows.append(len(lbg) - 1); feas_bounds.append((self._r * N / k) ** 2)
-                g_kind.append((k, 'feas', 0))
+                add_feas(ca.sumsqr(pk), (self._r * N / k) ** 2, 'feas', k)
         zs.append(X[N])
         pN = X[N][0:2]
         J += p.terminal_weight * ca.sumsqr(pN)
-        g.append(ca.sumsqr(pN)); lbg += [-ca.inf]; ubg += [ca.inf]; eq += [False]
-        feas_rows.append(len(lbg) - 1); feas_bounds.append(self._eps ** 2)
-        g_kind.append((N, 'term', 0))
+        add_feas(ca.sumsqr(pN), self._eps ** 2, 'term', N)
 
         z = ca.vertcat(*zs)
         gv = ca.vertcat(*g)
@@ -295,7 +397,7 @@ class DisturbanceRejectionMPC:
         self._feas_rows = np.array(feas_rows)
         self._feas_bounds = np.array(feas_bounds)
         self._eq = np.array(eq)
-        self._diamond_rows = np.array([i for i, kd in enumerate(g_kind) if kd[1] == 'diamond'])
+        self._act_tol = 1e-6
 
         # z index maps: x_k at [5k, 5k+3), u_k at [5k+3, 5k+5), x_N at 5N.
         self._ix = np.array([[5 * k + i for i in range(3)] for k in range(N + 1)])
@@ -315,32 +417,45 @@ class DisturbanceRejectionMPC:
 
         nlp = {'x': z, 'p': par, 'f': J, 'g': gv}
         self._eval = ca.Function('eval', [z, par], [J, gv])
+        self._deadline = _Deadline()
         names = self.params.solver.split('+')
         self._fast = None
         if len(names) == 2:
-            self._fast = (names[0], self._make_solver(nlp, names[0], fast=True))
-        self._robust = (names[-1], self._make_solver(nlp, names[-1], fast=False))
+            self._fast = (names[0], self._make_solver(nlp, names[0], 'fast'))
+        robust = names[-1]
+        self._warm = (robust, self._make_solver(nlp, robust, 'warm'))
+        # IPOPT gets a second instance tuned for cold starts; other solvers share one.
+        self._cold = ((robust, self._make_solver(nlp, robust, 'cold')) if robust == 'ipopt'
+                      else self._warm)
 
-    def _make_solver(self, nlp, name, fast):
+    def _make_solver(self, nlp, name, role):
         p = self.params
-        plugin, opts = self._solver_opts(name, p.fast_max_iter if fast else p.max_iter)
-        extra = p.fast_solver_options if fast else p.solver_options
+        plugin, opts = self._solver_opts(name, p.fast_max_iter if role == 'fast' else p.max_iter,
+                                         role)
+        extra = p.fast_solver_options if role == 'fast' else p.solver_options
         if extra:
             opts = _merge(opts, extra)
-        return ca.nlpsol(f'drmpc_{name}', plugin, nlp, opts)
+        return ca.nlpsol(f'drmpc_{name}_{role}', plugin, nlp, opts)
 
-    def _solver_opts(self, name, max_iter):
+    def _solver_opts(self, name, max_iter, role):
         p = self.params
         common = {'expand': True, 'error_on_fail': False, 'print_time': False}
+        if name != 'fatrop':
+            common['iteration_callback'] = self._deadline   # stops the solver at the deadline
         if name == 'ipopt':
             opts = dict(common)
-            opts['ipopt'] = {
-                'print_level': 0, 'sb': 'yes', 'max_iter': int(max_iter), 'tol': p.tol,
-                'acceptable_tol': 1e-4, 'acceptable_iter': 5, 'max_wall_time': p.time_budget_s,
-                'hessian_approximation': 'exact', 'linear_solver': 'mumps',
-                'warm_start_init_point': 'yes', 'warm_start_bound_push': 1e-6,
-                'warm_start_mult_bound_push': 1e-6, 'mu_init': 1e-3,
-            }
+            ip = {'print_level': 0, 'sb': 'yes', 'max_iter': int(max_iter), 'tol': p.tol,
+                  'acceptable_tol': 1e-4, 'acceptable_iter': 5,
+                  'max_wall_time': p.time_budget_s,         # backstop; the callback is tighter
+                  'hessian_approximation': 'exact', 'linear_solver': 'mumps'}
+            if role == 'warm':
+                # Near a known solution: start with a small barrier parameter from the shifted
+                # primal-dual point (2 iterations typical in the closed loop).
+                ip.update({'warm_start_init_point': 'yes', 'warm_start_bound_push': 1e-6,
+                           'warm_start_mult_bound_push': 1e-6, 'mu_init': 1e-3})
+            else:
+                ip.update({'mu_init': 0.1})                 # IPOPT default: best from cold
+            opts['ipopt'] = ip
             return 'ipopt', opts
         if name == 'fatrop':
             opts = dict(common)
@@ -351,15 +466,14 @@ class DisturbanceRejectionMPC:
         qp = name.split('_', 1)[1]
         qpo = {'error_on_fail': False}
         if qp == 'qrqp':
-            qpo.update({'print_iter': False, 'print_header': False, 'print_info': False})
+            qpo.update({'print_iter': False, 'print_header': False, 'print_info': False,
+                        'max_iter': int(p.qp_max_iter)})
         elif qp == 'osqp':
             qpo.update({'osqp': {'verbose': False, 'eps_abs': 1e-8, 'eps_rel': 1e-8,
                                  'polish': True}, 'warm_start_primal': True})
-        elif qp == 'qpoases':
-            qpo.update({'printLevel': 'none', 'sparse': True})
         opts = dict(common)
         # Exact Hessian, no convexification: with 'regularize' / 'eigen-clip' the SQP lost its
-        # local quadratic convergence (30+ iterations instead of 5 from a cold start).
+        # local quadratic convergence (30 iterations, not converged, instead of 5 from cold).
         opts.update({'qpsol': qp, 'qpsol_options': qpo, 'max_iter': int(max_iter),
                      'hessian_approximation': 'exact', 'tol_pr': p.tol, 'tol_du': p.tol,
                      'print_header': False, 'print_iteration': False, 'print_status': False})
@@ -375,14 +489,35 @@ class DisturbanceRejectionMPC:
 
     # ------------------------------------------------------------------ helpers
     def _cold_guess(self, x0, u_r, d_hat):
-        """Leader input repeated (moved inside the diamond if needed) and its Euler rollout."""
+        """Rollout of the saturated local feedback law (k1, k2), consistent with the dynamics.
+
+        World-frame head-point tracking p_f' = p_r' + K (p_r - p_f) with K = diag(k1, k2) reads,
+        in the follower frame, [v, rho w] = v_r [cos theta_rf, sin theta_rf] + K p_rf (then
+        d/dt ||p_rf||^2 = -2 p_rf' K p_rf). (v - d_hat, w) is scaled into the diamond.
+        """
         p = self.params
-        u = np.array([u_r[0], u_r[1]], dtype=float)
-        m = abs(u[0] - d_hat) / p.a + abs(u[1]) / p.b
-        if m > 0.99:
-            u = np.array([d_hat, 0.0]) + (u - np.array([d_hat, 0.0])) * (0.99 / m)
-        plan = np.tile(u, (self.N, 1))
-        return self._pack(self.rollout(x0[0:2], x0[2], u_r, plan), plan)
+        dt, rho, a, b = p.sample_time, p.rho, p.a, p.b
+        k1, k2 = float(p.k1), float(p.k2)
+        vr, wr = float(u_r[0]), float(u_r[1])
+        N = self.N
+        xs = np.empty((N + 1, 3))
+        plan = np.empty((N, 2))
+        px, py, th = float(x0[0]), float(x0[1]), float(x0[2])
+        xs[0] = px, py, th
+        lim = 1.0 - 1e-3
+        for k in range(N):
+            v = vr * math.cos(th) + k1 * px - d_hat
+            w = (vr * math.sin(th) + k2 * py) / rho
+            m = abs(v) / a + abs(w) / b
+            if m > lim:
+                v, w = v * lim / m, w * lim / m
+            v += d_hat
+            plan[k] = v, w
+            u0 = vr * math.cos(th) - v
+            u1 = vr * math.sin(th) - rho * w
+            px, py, th = px + dt * (w * py + u0), py + dt * (-w * px + u1), th + dt * (wr - w)
+            xs[k + 1] = px, py, th
+        return self._pack(xs, plan)
 
     def rollout(self, p0, theta0, u_r, plan):
         """Euler rollout of the MPC model for a plan (N, 2); returns (N+1, 3) [p_rf, theta_rf]."""
@@ -410,13 +545,18 @@ class DisturbanceRejectionMPC:
         return bool(np.all(m <= 1.0 + tol))
 
     def _attempt(self, solver, par, guess, ubg):
-        """One solver call: (ok, status, iters, z, lam_g, lam_x, cost)."""
+        """One solver call: (ok, status, iters, z, lam_g, lam_x, cost, finite)."""
         z0, lam_g0, lam_x0 = guess
         args = {'x0': z0, 'p': par, 'lbg': self._lbg, 'ubg': ubg}
         if lam_g0 is not None:
             args['lam_g0'] = lam_g0
             args['lam_x0'] = lam_x0
-        sol = solver(**args)
+        try:
+            sol = solver(**args)
+        except RuntimeError as ex:       # e.g. a QP solver refusing a non-convex subproblem
+            msg = str(ex).strip().splitlines()
+            return False, f'solver exception: {msg[-1] if msg else ex!r}', 0, None, None, None, \
+                float('nan'), False
         st = solver.stats()
         status = str(st.get('return_status', ''))
         iters = int(st.get('iter_count', 0))
@@ -429,23 +569,35 @@ class DisturbanceRejectionMPC:
                       and np.all(np.isfinite(lam_g)) and np.all(np.isfinite(lam_x)))
         if ok and not finite:
             ok, status = False, f'non-finite solution ({status})'
-        if ok:
-            # Float tolerance check of the returned point against all constraints.
+        if finite:
             gval = np.asarray(self._eval(z, par)[1], dtype=float).ravel()
-            viol = float(np.max(np.maximum(self._lbg - gval, gval - ubg)))
-            if viol > self.params.check_tol:
-                ok, status = False, f'constraint violation {viol:.2e} > check_tol ({status})'
+            if ok:
+                # Float tolerance check of the returned point against all constraints.
+                viol = float(np.max(np.maximum(self._lbg - gval, gval - ubg)))
+                if viol > self.params.check_tol:
+                    ok, status = False, f'constraint violation {viol:.2e} > check_tol ({status})'
+            # Keep the multipliers of active inequality rows only (also for failed iterates kept
+            # as warm starts): an interior-point point has small non-zero multipliers on every
+            # inequality, which an active-set QP (qrqp) would read as "all active" and fail on.
+            act = (gval - self._lbg <= self._act_tol) | (ubg - gval <= self._act_tol) | self._eq
+            lam_g = np.where(act, lam_g, 0.0)
         return ok, status, iters, z, lam_g, lam_x, cost, finite
 
     def _solve_nlp(self, par, guess, ubg, warm, t0):
-        """Primary solve: fast solver when warm (robust solver on its failure), else robust."""
+        """Primary solve. Warm: fast solver (if a pair), its failure retried by the robust warm
+        solver from the same guess; cold: the robust cold solver. Deadline: t0 + time budget."""
+        prm = self.params
+        budget = prm.time_budget_s
         tries = []
-        if warm and self._fast is not None:
-            tries.append(self._fast)
-        tries.append(self._robust)
-        status, iters, used, last = [], 0, '', None
-        ok = False
-        for name, solver in tries:
+        if warm:
+            if self._fast is not None:
+                tries.append((self._fast, t0 + prm.fast_budget_fraction * budget))
+            tries.append((self._warm, t0 + budget))
+        else:
+            tries.append((self._cold, t0 + budget))
+        status, iters, used, last, ok = [], 0, '', None, False
+        for i, ((name, solver), deadline) in enumerate(tries):
+            self._deadline.deadline = deadline
             ok, st, it, z, lg, lx, cost, finite = self._attempt(solver, par, guess, ubg)
             iters += it
             status.append(f'{name}: {st}')
@@ -454,13 +606,12 @@ class DisturbanceRejectionMPC:
             if ok:
                 used = name
                 break
-            if name != tries[-1][0]:
+            if i + 1 < len(tries):
                 self.counters['retries'] += 1
         elapsed = time.perf_counter() - t0
-        if ok and elapsed > self.params.time_budget_s:
+        if ok and elapsed > budget:
             ok = False
-            status.append(f'time budget exceeded ({elapsed * 1e3:.2f} ms > '
-                          f'{self.params.time_budget_s * 1e3:.2f} ms)')
+            status.append(f'time budget exceeded ({elapsed * 1e3:.2f} ms > {budget * 1e3:.2f} ms)')
         out = (z, lg, lx, cost) if ok else None
         return ok, '; '.join(status), iters, used, out, last
 
@@ -524,18 +675,19 @@ class DisturbanceRejectionMPC:
             # (2) the problem without the feasibility rows, cold start, robust solver
             if fallback == 'none':
                 t1 = time.perf_counter()
+                self._deadline.deadline = t1 + prm.time_budget_s
                 ok2, st2, it2, z, lam_g, lam_x, cost, fin2 = self._attempt(
-                    self._robust[1], par, (self._cold_guess(x0, u_r, d_hat), None, None),
+                    self._cold[1], par, (self._cold_guess(x0, u_r, d_hat), None, None),
                     self._ubg_off)
                 iters += it2
                 el2 = time.perf_counter() - t1
                 if ok2 and el2 > prm.time_budget_s:
                     ok2, st2 = False, f'time budget exceeded ({el2 * 1e3:.2f} ms; {st2})'
-                status += f' | relaxed {self._robust[0]}: {st2}'
+                status += f' | relaxed {self._cold[0]}: {st2}'
                 if fin2:
                     last = (z, lam_g, lam_x)
                 if ok2:
-                    fallback, used = 'relaxed', self._robust[0]
+                    fallback, used = 'relaxed', self._cold[0]
             # (3) stop
             if fallback == 'none':
                 fallback = 'stop'

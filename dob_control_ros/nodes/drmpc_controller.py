@@ -57,7 +57,7 @@ PARAMS = [
     Param('observer.dob2_frequencies', [1.0, 2.0], 'DOB2 known harmonic frequencies c_i', 'rad/s', 0.0, 1e4),
     Param('observer.dob2_poles', [-2.0, -2.5, -3.0, -3.5], 'DOB2 continuous error poles (2 per frequency)',
           '1/s', -1e4, 0.0),
-    Param('solver.name', 'ipopt', 'NLP solver behind CasADi', choices=SOLVERS),
+    Param('solver.name', 'sqp_qrqp+ipopt', 'NLP solver behind CasADi (a+b: b retries when a fails)', choices=SOLVERS),
     Param('solver.max_iter', 100, 'NLP iteration limit', '', 1, 10000),
     Param('solver.time_budget_fraction', 0.4, 'time budget of one solve attempt as a fraction of control_period (two attempts at most)', '',
           0.05, 1.0),
@@ -212,7 +212,7 @@ class DrmpcController(DobNode):
             if self.p['observer.input'] == 'measured':
                 u_obs = self.measured_input(prev_stamp, stamp_ns, prev_cmd)
                 extra['observer_u_v'], extra['observer_u_w'] = float(u_obs[0]), float(u_obs[1])
-            obs.advance(prev_xi, u_obs, dt)
+            obs.advance(prev_xi, u_obs, dt, xi)
             event = 'advance'
         d_hat = obs.estimate(xi)
         self.last_estimate = obs.estimate_state(xi)

@@ -13,9 +13,9 @@ The observer is advanced with the *actual* interval between the two state sample
 given, so a late or missed sample does not silently change the gain.
 
 All three observers share one interface: reset(xi, previous_state=None), estimate(xi),
-estimate_state(xi) (what reset() takes to continue without a jump), advance(xi, u, dt).
+estimate_state(xi) (what reset() takes to continue without a jump), advance(xi, u, dt, xi_next).
 
-Use per control tick k:   observer.advance(xi[k-1], u[k-1], dt)   (if k > 0)
+Use per control tick k:   observer.advance(xi[k-1], u[k-1], dt, xi[k])   (if k > 0)
                           d_hat = observer.estimate(xi[k])
 The order is the seed's loop (estimate, solve, apply, update) with the update moved to the
 start of the next tick, where the true dt is known; the arithmetic is the same.
@@ -32,13 +32,29 @@ def _s_and_grad(xi):
     return x * c + y * s, np.array([c, s, y * c - x * s])
 
 
-def _euler_steps(dt, sample_time):
-    """Step lengths for one advance over dt: one step when dt <= sample_time (the normal tick),
-    else equal steps no longer than sample_time. The stability bounds (0 < L1 < 2/delta, spectral
-    radius of I + delta (W - L2 C) < 1) hold for steps <= delta only, and a stalled input (a late
-    odometry sample after a hiccup) must not turn one long Euler step into an overshoot."""
+def _substeps(xi, u, dt, sample_time, xi_next=None):
+    """(h, s(xi_j), ds/dxi(xi_j) . B1 u) for the Euler steps of one advance over dt.
+
+    A normal tick (dt <= sample_time) is one step at xi: the seed's discretisation. A longer
+    interval (a late odometry sample after a stall) is split into equal steps no longer than
+    sample_time, because the stability bounds (0 < L1 < 2/delta, spectral radius of
+    I + delta (W - L2 C) < 1) hold only for such steps; the state of each step is interpolated
+    between xi and xi_next (when given), so the observer follows the path as the continuous one
+    does. Holding xi instead would add the whole jump L (s(xi_next) - s(xi)) at once, after z has
+    already relaxed: an estimate error of order L dt.
+    """
+    xi = np.asarray(xi, dtype=float)
     n = 1 if dt <= sample_time * (1.0 + 1e-9) else math.ceil(dt / sample_time)
-    return (dt / n,) * n
+    if n == 1 or xi_next is None:
+        s, grad = _s_and_grad(xi)
+        return [(dt / n, s, _grad_dot_b1u(grad, u))] * n
+    step = np.asarray(xi_next, dtype=float) - xi
+    step[2] = np.pi - np.mod(np.pi - step[2], 2.0 * np.pi)   # shortest heading change
+    out = []
+    for j in range(n):
+        s, grad = _s_and_grad(xi + (j / n) * step)
+        out.append((dt / n, s, _grad_dot_b1u(grad, u)))
+    return out
 
 
 def _grad_dot_b1u(grad, u):
@@ -80,11 +96,9 @@ class UnknownDisturbanceObserver:
     # The estimated disturbance state, what reset() takes to continue from (here: d_hat itself).
     estimate_state = estimate
 
-    def advance(self, xi, u, dt):
-        """z <- z + dt z'(xi, u), with z1' = -l1 (B2 (q1 + z1) + B1 u); see _euler_steps."""
-        s, grad = _s_and_grad(xi)
-        b1u = _grad_dot_b1u(grad, u)
-        for h in _euler_steps(dt, self.sample_time):
+    def advance(self, xi, u, dt, xi_next=None):
+        """z <- z + dt z'(xi, u), with z1' = -l1 (B2 (q1 + z1) + B1 u); see _substeps."""
+        for h, s, b1u in _substeps(xi, u, dt, self.sample_time, xi_next):
             self.z += h * (-self.gain * (self.z + self.gain * s + b1u))
 
     def state(self):
@@ -159,11 +173,9 @@ class HarmonicDisturbanceObserver:
     def estimate(self, xi):
         return float(self.C[0] @ self.estimate_state(xi))
 
-    def advance(self, xi, u, dt):
-        """z2' = (W - L2 C) z2 + W q2 - L2 (C q2 + ds/dxi B1 u)   (seed 000, Case 2)."""
-        s, grad = _s_and_grad(xi)
-        b1u = _grad_dot_b1u(grad, u)
-        for h in _euler_steps(dt, self.sample_time):
+    def advance(self, xi, u, dt, xi_next=None):
+        """z2' = (W - L2 C) z2 + W q2 - L2 (C q2 + ds/dxi B1 u)   (seed 000, Case 2); see _substeps."""
+        for h, s, b1u in _substeps(xi, u, dt, self.sample_time, xi_next):
             d_hat = self.z + self.L * s
             self.z = self.z + h * (self.W @ d_hat - self.L * (self.C[0] @ d_hat + b1u))
 
@@ -183,7 +195,7 @@ class NoDisturbanceObserver:
     def estimate_state(self, xi):
         return None
 
-    def advance(self, xi, u, dt):
+    def advance(self, xi, u, dt, xi_next=None):
         pass
 
     def state(self):
