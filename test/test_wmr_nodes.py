@@ -107,8 +107,9 @@ def test_controller_bad_input_zero_velocity_error_and_recovery(controller_rig):
 
 def test_controller_solver_failure_falls_back_and_counts(controller_rig):
     probe, pub_odom, pub_leader, start = controller_rig
-    # One iteration cannot converge: every solve fails and the documented chain runs.
-    proc = start(**{'solver.max_iter': 1})
+    # IPOPT with one iteration cannot converge from these states (the SQP default often does in
+    # one): every solve fails and the documented chain runs.
+    proc = start(**{'solver.name': 'ipopt', 'solver.max_iter': 1})
     good = _feed(probe, pub_odom, pub_leader, robot=(-1.0, -1.0, 0.5))
     assert probe.spin_until(lambda: len(probe.received[MPC_STATUS]) > 15, 30.0, every=good), proc.output()
     statuses = [status_values(m) for m in probe.received[MPC_STATUS] if status_values(m)['input_ok'] == 'true']
