@@ -344,6 +344,12 @@ def print_summary(report, run_dir):
               f"{'PASS' if c['passed'] else 'FAIL'}")
     for name, info in report.get('node_failures', {}).items():
         print(f'\nnode {name} exited with code {info["exit_code"]}; log tail:\n{info["log_tail"]}')
+    m = report.get('metrics', {})
+    key = [('tracking RMS [m]', 'tracking_rms_m', 1.0), ('d-estimation RMS / amplitude', 'estimation_rms_ratio', 1.0),
+           ('solve p50 [ms]', 'solve_time_p50_s', 1e3), ('solve p99 [ms]', 'solve_time_p99_s', 1e3),
+           ('control rate [Hz]', 'control_rate_hz', 1.0), ('fallbacks', 'fallback_total', 1)]
+    print('\n' + ' | '.join(f'{label} {fmt(m[k] * scale) if isinstance(m.get(k), (int, float)) else "-"}'
+                            for label, k, scale in key))
     print(f"\n{'PASSED' if report['passed'] else 'FAILED'}: {report.get('scenario')}")
     print(f'  bag     {run_dir}')
     print(f'  report  {run_dir / "report.json"}')
