@@ -242,6 +242,12 @@ class DobNode(Node):
                                        hardware_id='dob_control_ros', values=key_values(values))]
         self._diag_pub(msg)
 
+    def on_shutdown(self):
+        self.flush_publishers()
+
+    def exit_report(self):
+        return {'node': self.get_name(), 'published': self.published}
+
     def flush_publishers(self, timeout_s=1.0):
         """Wait until reliable subscribers (the recorder) have acknowledged what we sent."""
         for pub in self._publishers_for_ack:
@@ -254,18 +260,28 @@ class DobNode(Node):
 def run_node(node_class, args=None):
     """Entry-point body shared by every node: start, spin, shut down cleanly.
 
-    Exit codes: 0 after SIGINT/SIGTERM or normal end, 2 for a bad parameter (message on stderr).
-    The last stdout line is JSON with the messages published per topic, for the runner's
-    nothing-dropped check.
+    Exit codes: 0 after SIGINT/SIGTERM or normal end, 2 for a bad parameter (message on stderr),
+    or what ``on_shutdown`` returns. Optional node hooks:
+      run(executor, stop)  the node's own main loop (return when done; ``stop`` is set on the first
+                           SIGINT/SIGTERM); default: spin until ``stop``;
+      on_shutdown()        clean-up with the context still up (flush, close a bag); may return an
+                           exit code;
+      exit_report()        dict printed as the last stdout line (JSON): published/recorded counts
+                           for the runner's nothing-dropped check.
+    Our own SIGINT/SIGTERM handling: rclpy's would shut the context down at once, and an exception
+    raised inside a callback can be swallowed by native code (CasADi turns it into a solver
+    status). The first signal sets a flag checked between executor waits; a second one raises
+    KeyboardInterrupt to cut a long clean-up (the recorder's drain) short.
     """
-    # Our own SIGINT/SIGTERM handling. rclpy's would shut the context down at once, and an
-    # exception raised inside a callback can be swallowed by native code (CasADi turns it into a
-    # solver status). A flag checked between executor waits stops the node at a clean point, with
-    # the context still up so the last messages can be flushed to the recorder.
     rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
+
+    def request_stop(signum, frame):
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda signum, frame: stop.set())
+        signal.signal(sig, request_stop)
     node = None
     code = 0
     try:
@@ -273,22 +289,25 @@ def run_node(node_class, args=None):
         print(f'{READY_MARK} {node.get_name()}', flush=True)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+        if hasattr(node, 'run'):
+            node.run(executor, stop)
+        else:
+            while not stop.is_set() and rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)
     except ParameterError as exc:
         print(f'[{node_class.__name__}] refusing to start: {exc}', file=sys.stderr, flush=True)
         code = EXIT_BAD_PARAMETER
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        # A second Ctrl-C must not interrupt the clean-up below.
+        # Nothing may interrupt the clean-up below.
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         if node is not None:
             if hasattr(node, 'on_shutdown'):
-                node.on_shutdown()
-            node.flush_publishers()
-            print(json.dumps({'node': node.get_name(), 'published': node.published}), flush=True)
+                code = node.on_shutdown() or code
+            if hasattr(node, 'exit_report'):
+                print(json.dumps(node.exit_report()), flush=True)
             node.destroy_node()
         rclpy.try_shutdown()
     sys.exit(code)

@@ -20,20 +20,18 @@ subscriber request (reliable or best-effort, volatile or transient-local), like 
 Exit 0 at the end of the bag (unless ``loop``) and on SIGINT/SIGTERM, 2 for a bad parameter.
 Last stdout line: ``{"played": {topic: count}}``.
 """
-import json
 import math
-import sys
+import threading
 import time
 from typing import Iterable, List, Tuple
 
 import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from dob_control_ros.bag.reader import read_raw
-from dob_control_ros.nodes.common import EXIT_BAD_PARAMETER, Param, ParameterError, declare_parameters
+from dob_control_ros.nodes.common import Param, ParameterError, declare_parameters, run_node
 from dob_control_ros.nodes.recorder_node import message_class
 
 PUBLISHER_DEPTH = 1000
@@ -60,10 +58,16 @@ def playback_schedule(messages: Iterable, rate: float,
     return [((m.log_time_ns - t0) * 1e-9 / rate, m) for m in ordered if m.log_time_ns >= t0]
 
 
+class _Stopped(Exception):
+    """SIGINT/SIGTERM during playback."""
+
+
 class BagPlayer(Node):
 
     def __init__(self):
         super().__init__('bag_player')
+        self._stop = threading.Event()
+        self.finished = False
         p = declare_parameters(self, [
             Param('bag', '', 'bag folder or .mcap file to play'),
             Param('rate', 1.0, 'playback speed factor (2.0 = twice as fast)', '', 0.001, 1000.0),
@@ -109,6 +113,8 @@ class BagPlayer(Node):
             remaining = target - time.monotonic()
             if remaining <= 0.0:
                 return
+            if self._stop.is_set():
+                raise _Stopped
             executor.spin_once(timeout_sec=min(remaining, 0.1))
 
     def wait_for_subscribers(self, executor):
@@ -139,6 +145,23 @@ class BagPlayer(Node):
                 return
             self._sleep_until(executor, time.monotonic() + LOOP_GAP_S)
 
+    # ---------------------------------------------------------- run_node hooks
+    def run(self, executor, stop):
+        self._stop = stop
+        try:
+            self.wait_for_subscribers(executor)
+            self.play(executor)
+            self.finished = True
+        except _Stopped:
+            pass
+
+    def on_shutdown(self):
+        if self.finished and rclpy.ok():
+            self.flush()
+
+    def exit_report(self):
+        return {'played': self.played}
+
     def flush(self, timeout_s=2.0):
         """Wait until reliable subscribers have acknowledged everything (so exiting loses nothing)."""
         for publisher in self.publishers_by_topic.values():
@@ -149,31 +172,7 @@ class BagPlayer(Node):
 
 
 def main(args=None):
-    # rclpy's own SIGINT/SIGTERM handling is fine here: there is nothing to save on the way out.
-    rclpy.init(args=args if args is not None else sys.argv)
-    node = None
-    code = 0
-    finished = False
-    try:
-        node = BagPlayer()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        node.wait_for_subscribers(executor)
-        node.play(executor)
-        finished = True
-    except ParameterError as exc:
-        print(f'[bag_player] refusing to start: {exc}', file=sys.stderr, flush=True)
-        code = EXIT_BAD_PARAMETER
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            if finished and rclpy.ok():
-                node.flush()
-            print(json.dumps({'played': node.played}), flush=True)
-            node.destroy_node()
-        rclpy.try_shutdown()
-    sys.exit(code)
+    run_node(BagPlayer, args)
 
 
 if __name__ == '__main__':

@@ -32,23 +32,18 @@ could not be closed.
 """
 import functools
 import importlib
-import json
-import signal
-import sys
 import time
 from collections import deque
 from typing import Dict, List, Optional
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from dob_control_ros.bag.writer import Rosbag2McapWriter, qos_profile_dict
-from dob_control_ros.nodes.common import EXIT_BAD_PARAMETER, Param, ParameterError, declare_parameters
+from dob_control_ros.nodes.common import Param, ParameterError, declare_parameters, run_node
 
 DISCOVERY_PERIOD_S = 0.5
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -285,6 +280,24 @@ class McapRecorder(Node):
             self.get_logger().error(f'flushing the bag failed: {self._last_write_error}',
                                     throttle_duration_sec=5.0)
 
+    # ---------------------------------------------------------- run_node hooks
+    def run(self, executor, stop):
+        # Short timeouts: a Python signal handler only runs once the wait returns.
+        while rclpy.ok() and not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+        # After the stop request keep receiving what is still in flight (bounded, until idle).
+        deadline = time.monotonic() + self.shutdown_drain_s
+        while rclpy.ok() and time.monotonic() < deadline:
+            if time.monotonic() - self.last_message_monotonic > DRAIN_IDLE_S:
+                break
+            executor.spin_once(timeout_sec=0.05)
+
+    def on_shutdown(self):
+        return 0 if self.close_bag() else 1
+
+    def exit_report(self):
+        return {'recorded': self.recorded}
+
     def close_bag(self) -> bool:
         """Finish the bag (summary, footer, final metadata.yaml). Safe to call twice.
         Returns False if that failed (the bag is then only readable by recovery)."""
@@ -334,49 +347,7 @@ class McapRecorder(Node):
 
 
 def main(args=None):
-    # Own SIGINT/SIGTERM handlers instead of rclpy's: rclpy's would shut the context down at once,
-    # while we want to keep receiving briefly (the drain) so publishers stopping at the same time
-    # still get their last messages acknowledged and recorded.
-    rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop = {'requested': False}
-
-    def request_stop(signum, frame):
-        if stop['requested']:
-            raise KeyboardInterrupt  # second signal: skip the drain
-        stop['requested'] = True
-
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
-    node = None
-    code = 0
-    try:
-        node = McapRecorder()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        # Short timeouts: a Python signal handler only runs once the wait returns.
-        while rclpy.ok() and not stop['requested']:
-            executor.spin_once(timeout_sec=0.1)
-        deadline = time.monotonic() + node.shutdown_drain_s
-        while rclpy.ok() and time.monotonic() < deadline:
-            if time.monotonic() - node.last_message_monotonic > DRAIN_IDLE_S:
-                break
-            executor.spin_once(timeout_sec=0.05)
-    except ParameterError as exc:
-        print(f'[mcap_recorder] refusing to start: {exc}', file=sys.stderr, flush=True)
-        code = EXIT_BAD_PARAMETER
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        # Nothing may interrupt closing the bag.
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        if node is not None:
-            if not node.close_bag():
-                code = 1
-            print(json.dumps({'recorded': node.recorded}), flush=True)
-            node.destroy_node()
-        rclpy.try_shutdown()
-    sys.exit(code)
+    run_node(McapRecorder, args)
 
 
 if __name__ == '__main__':
