@@ -549,3 +549,13 @@ def test_runner_metrics_sidecar_is_merged(tmp_path):
     by = {c['name']: c for c in report['checks']}
     assert by['max_dropped_messages']['passed'] and not by['max_node_failures']['passed']
     assert by['max_ticks']['value'] == N_TICKS        # the bag wins a name clash
+
+
+def test_observer_replay_cli_exit_codes(tmp_path):
+    from dob_control_ros.bag import observer_replay
+    assert observer_replay.main([str(tmp_path / 'missing')]) == 2
+    make_run(tmp_path / 'good', 'dob2')
+    assert observer_replay.main([str(tmp_path / 'good'), '--csv', str(tmp_path / 'r.csv')]) == 0
+    assert len((tmp_path / 'r.csv').read_text().splitlines()) > 50
+    make_run(tmp_path / 'bad', 'dob2', perturb=('status', 50, 1e-7))
+    assert observer_replay.main([str(tmp_path / 'bad')]) == 1

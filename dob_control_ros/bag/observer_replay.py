@@ -301,3 +301,39 @@ def replay_wmr_observer(run_dir):
     params = load_params(run_dir)
     msgs = read_run(run_dir, topics=[wi.MPC_STATUS, wi.ROBOT_ODOM, wi.DISTURBANCE_ESTIMATE])
     return replay_messages(msgs, params)
+
+
+def main(argv=None):
+    """CLI: re-run the recorded run's observer offline and compare with what the node estimated.
+
+        python -m dob_control_ros.bag.observer_replay bags/<run> [--csv out.csv]
+
+    Exit 0 if the replay reproduces the recorded estimates within --tol, 1 if not, 2 if the run
+    cannot be replayed.
+    """
+    import argparse
+    ap = argparse.ArgumentParser(prog='observer_replay', description=main.__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument('run_dir')
+    ap.add_argument('--tol', type=float, default=1e-9)
+    ap.add_argument('--csv', help='write stamp_ns, recorded, replayed per tick')
+    a = ap.parse_args(argv)
+    try:
+        rep = replay_wmr_observer(a.run_dir)
+    except (ReplayError, RunInputError, OSError) as exc:
+        print(f'cannot replay {a.run_dir}: {exc}')
+        return 2
+    if a.csv:
+        with open(a.csv, 'w') as f:
+            f.write('stamp_ns,recorded,replayed\n')
+            for s, r, p in zip(rep['stamps_ns'], rep['recorded'], rep['replayed']):
+                f.write(f'{s},{r!r},{p!r}\n')
+    ok = rep['max_abs_diff'] <= a.tol
+    print(f"{rep['observer_type']}: {len(rep['replayed'])} estimates replayed, max |recorded - replayed| = "
+          f"{rep['max_abs_diff']:.3g} ({'reproduced' if ok else 'NOT reproduced'}, tol {a.tol:g})")
+    return 0 if ok else 1
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())
