@@ -7,6 +7,7 @@
 scenario_runner:
   ros__parameters:
     duration_s: 20.0
+    failure_grace_s: 2.0      # after a node dies, keep the others (and the bag) running this long
     # started in this order, each once the previous is ready; stopped in the same order
     nodes: [drmpc_controller, wmr_plant, virtual_leader]
     checks:

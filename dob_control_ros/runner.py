@@ -254,14 +254,20 @@ def run_scenario(name, duration=None, bags_dir=None, plots=True, domain_id=None,
             say(f'  {node} ready ({time.monotonic() - t_wait:.1f} s)')
         t0 = time.monotonic()
         last_print = -1.0
+        t_fail = None
+        failure_grace = float(runner.get('failure_grace_s', 2.0))
         while True:
             elapsed = time.monotonic() - t0
             alive = [p for p in procs if p.alive()]
             if len(alive) < len(procs):
                 for p in procs:
-                    if not p.alive():
+                    if not p.alive() and p.name not in failures:
                         failures[p.name] = p.popen.returncode
-                break
+                        say(f'\n  {p.name} exited with code {p.popen.returncode}: stopping the run in '
+                            f'{failure_grace:g} s (the bag records how the others react)')
+                        t_fail = t_fail or time.monotonic()
+                if time.monotonic() - t_fail >= failure_grace:
+                    break
             if elapsed >= duration:
                 break
             if elapsed - last_print >= (1.0 if sys.stdout.isatty() else 5.0):

@@ -84,3 +84,34 @@ def test_runner_ctrl_c_stops_everything_and_leaves_a_closed_bag(tmp_path):
     # No process of the run survives it.
     ps = subprocess.run(['pgrep', '-f', str(run_dir)], capture_output=True, text=True)
     assert ps.stdout.strip() == ''
+
+
+def test_runner_reports_a_killed_node_and_still_closes_the_bag(tmp_path):
+    cmd = [sys.executable, '-m', 'dob_control_ros.runner', 'run', 'wmr_dob2_harmonic_n8', '--duration', '60',
+           '--bags-dir', str(tmp_path), '--no-plots', '--domain-id', str(unique_domain_id())]
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=node_env(0), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+    deadline = time.monotonic() + 60
+    pid = None
+    while time.monotonic() < deadline and pid is None:
+        time.sleep(0.5)
+        found = subprocess.run(['pgrep', '-f', f'sim_nodes.wmr_plant.*{tmp_path}'], capture_output=True, text=True)
+        pid = int(found.stdout.split()[0]) if found.stdout.strip() else None
+    assert pid, 'plant process never appeared'
+    time.sleep(4.0)
+    subprocess.run(['kill', '-9', str(pid)], check=True)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 1, out
+    (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
+    report = json.loads((run_dir / 'report.json').read_text())
+    assert report['node_failures']['wmr_plant']['exit_code'] == -9
+    assert report['metrics']['node_failures'] == 1 and not report['passed']
+    # The others were stopped cleanly, the bag is closed and readable.
+    assert report['exit_codes']['drmpc_controller'] == 0 and report['exit_codes']['mcap_recorder'] == 0
+    assert bag_info(run_dir).complete
+    # The controller saw the plant go silent: zero velocity for the stale input.
+    statuses = [{kv.key: kv.value for kv in m.status[0].values}
+                for _, m in read_bag(run_dir, ['/controller/mpc_status'])['/controller/mpc_status']]
+    assert any(s['input_error'] == 'stale' for s in statuses)
+    stale = [s for s in statuses if s['input_error'] == 'stale']
+    assert all(float(s['cmd_v']) == 0.0 and float(s['cmd_w']) == 0.0 for s in stale)
