@@ -55,6 +55,7 @@ import os
 import numpy as np
 
 from dob_control_ros import wmr_interface as wi
+from dob_control_ros.models.unicycle import yaw_from_quaternion
 
 
 class ReplayError(RuntimeError):
@@ -142,10 +143,6 @@ def parse_float(value):
 def stamp_ns(msg):
     st = msg.header.stamp
     return int(st.sec) * 1_000_000_000 + int(st.nanosec)
-
-
-def yaw_from_quaternion(x, y, z, w):
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def odom_to_xi(msg):

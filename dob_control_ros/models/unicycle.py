@@ -24,6 +24,8 @@ Differentiating, with d/dt R(-theta) = w_f J R(-theta) and J = [[0, 1], [-1, 0]]
 which is the seed's error dynamics for d_v = 0 (the MPC's nominal model, since the compound
 input removes d_v). tests/test_models.py checks both against finite differences.
 """
+import math
+
 import numpy as np
 
 
@@ -96,6 +98,6 @@ def input_error(theta_rf, u_r, u_f, rho):
     return np.array([u_r[0] * np.cos(theta_rf) - u_f[0], u_r[0] * np.sin(theta_rf) - rho * u_f[1]])
 
 
-def diamond_margin(v, w, a, b):
-    """max over the four faces of |v|/a + |w|/b <= 1, minus 1: <= 0 inside the input set."""
-    return abs(v) / a + abs(w) / b - 1.0
+def yaw_from_quaternion(x, y, z, w):
+    """Heading of a planar pose from its orientation quaternion (node and offline replay share it)."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))

@@ -24,6 +24,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from dob_control_ros.models.unicycle import yaw_from_quaternion
 from dob_control_ros.wmr_interface import DIAGNOSTICS
 
 # Exit code of a node that refused to start because of a bad parameter.
@@ -151,7 +152,7 @@ def yaw_to_quaternion(yaw):
 
 
 def quaternion_to_yaw(q):
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return yaw_from_quaternion(q.x, q.y, q.z, q.w)
 
 
 class LoopStats:
