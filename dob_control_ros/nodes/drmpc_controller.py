@@ -270,10 +270,9 @@ class DrmpcController(DobNode):
         self.pub_cmd(self.cmd_msg)
 
     def publish_status(self, now_ns, **values):
-        values = {'tick': self.tick_count, **values}
-        for k in ('cmd_v', 'cmd_w'):
-            values.setdefault(k, 0.0)
-        values['cmd_v'], values['cmd_w'] = self.cmd_msg.twist.linear.x, self.cmd_msg.twist.angular.z
+        # The command is the one just published on /cmd_vel (zero on rejected input).
+        values = {'tick': self.tick_count, **values,
+                  'cmd_v': self.cmd_msg.twist.linear.x, 'cmd_w': self.cmd_msg.twist.angular.z}
         msg = DiagnosticArray()
         msg.header.stamp = ns_to_stamp(now_ns)
         msg.status = [DiagnosticStatus(level=DiagnosticStatus.OK if values['input_ok'] else DiagnosticStatus.ERROR,
