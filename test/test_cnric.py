@@ -1,13 +1,14 @@
 """C-NRIC (controllers/cnric.py) on a 6-joint serial arm: nominal 'CAD' model in the controller, a
 'true' model with perturbed masses as the plant, integrated with RK4 at 2 kHz (zero-order hold)."""
 import math
+import time
 
 import numpy as np
 import pytest
 from proxsuite import proxqp
 
 from dob_control_ros.controllers.cnric import (PAPER_ENR_BOUND, PAPER_PHI_BOUND, PAPER_TAU_A_BOUND,
-                                                ConstrainedNric)
+                                                CnricOutput, ConstrainedNric)
 from dob_control_ros.models.pinocchio_model import PinocchioModel
 
 DT = 1.0 / 2000.0
@@ -272,6 +273,332 @@ def test_torque_clamp_counted():
     ctl = ConstrainedNric(NOMINAL, dt=DT, mode='nric', q0=Q0, torque_limit=1.0)
     out = ctl.step(Q0 - 0.1, np.zeros(6), Q0, np.zeros(6), np.zeros(6))
     assert out.clamped and ctl.clamp_count == 1 and np.all(np.abs(out.tau) <= 1.0)
+
+
+# ---------------------------------------------------------------------------------------------------
+# The optimized step against the straightforward one it replaced (kept here verbatim).
+
+def _step_reference(self, q_r, qd_r, q_d, qd_d, qdd_d, dt=None):
+    """ConstrainedNric.step as it was before its allocation-free rewrite (model.mass_matrix /
+    nonlinear_effects, temporaries, np.all(np.isfinite(.)) checks, C passed to every update): the
+    reference the optimized step must reproduce."""
+    n = self.n
+    if dt is None or dt == self.dt:
+        dt, a_tau = self.dt, self._a
+    else:
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f'C-NRIC: step dt must be finite and > 0, got {dt}')
+        a_tau = self.K * dt * (1.0 + self.lp * dt)
+    q_n, qd_n = self.q_n, self.qd_n
+    m = self.model.mass_matrix(q_n)
+    nle = self.model.nonlinear_effects(q_n, qd_n)          # C_n qd_n + g_n
+    phi = -(self.kv * (qd_n - qd_d) + self.kp * (q_n - q_d))
+    qdd_free = qdd_d + phi                                   # (16) = M^-1 (tau_c - C qd - g)
+    e_nr = q_n - q_r
+    ed_nr = qd_n - qd_r
+    tau_a = self.K * (ed_nr + self.lp * e_nr)               # (2)
+    # One-step prediction terms (19)-(20).
+    p = e_nr + dt * ed_nr                                    # e_nr[k+1] = p + dt^2 qdd
+
+    lam = np.zeros(n)
+    gtmu = np.zeros(n)
+    status, solve_time, fallback = 'none', 0.0, False
+    qdd = qdd_free
+    if self.mode != 'nric':
+        H, g, l, u = self._H, self._g, self._l, self._u
+        if self.mode == 'enr_bounds':
+            H[:, :] = m
+            np.matmul(m, qdd_free, out=g)
+            np.negative(g, out=g)
+            np.subtract(self.enr_lower, p, out=l)
+            l /= dt * dt
+            np.subtract(self.enr_upper, p, out=u)
+            u /= dt * dt
+        else:
+            mphi = m * phi                                   # M Phi (columns scaled)
+            H[:n, :n] = m
+            H[:n, n:] = mphi
+            H[n:, :n] = mphi.T
+            H[n:, n:] = phi[:, None] * mphi
+            H[n:, n:] += self.c * np.eye(n)
+            np.matmul(m, qdd_free, out=self._tmp)
+            g[:n] = -self._tmp
+            g[n:] = -phi * self._tmp
+            b = self.K * (ed_nr + self.lp * p)               # predicted tau_a[k+1] = b + a qdd
+            l[:n] = (self.tau_a_lower - b) / a_tau
+            u[:n] = (self.tau_a_upper - b) / a_tau
+            self._lambda_box(phi, l[n:], u[n:])
+        if not (np.all(np.isfinite(l)) and np.all(np.isfinite(u)) and np.all(np.isfinite(H))
+                and np.all(np.isfinite(g))):
+            status, fallback = 'non_finite_problem', True
+        elif np.any(l > u):
+            status, fallback = 'infeasible_bounds', True
+        else:
+            self.qp.update(H=H, g=g, C=self._C, l=l, u=u)
+            t0 = time.perf_counter()
+            self.qp.solve()
+            solve_time = time.perf_counter() - t0
+            self.solve_count += 1
+            res = self.qp.results
+            if res.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+                status, fallback = str(res.info.status).split('.')[-1], True
+            elif not (np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.z))):
+                status, fallback = 'non_finite_solution', True
+            else:
+                status = 'solved'
+                x, z = res.x, res.z
+                qdd = x[:n].copy()
+                gtmu = z[:n].copy()
+                if self.mode == 'torque_limit':
+                    lam = x[n:].copy()
+        if fallback:
+            self.fallback_count += 1
+            qdd = qdd_free
+
+    tau_c = m @ (qdd_d + (1.0 - lam) * phi) + nle            # (9) / (23)
+    raw = tau_c + tau_a                                      # (10)
+    tau = np.clip(raw, -self.torque_limit, self.torque_limit)
+    clamped = bool(np.any(tau != raw))
+    if clamped:
+        self.clamp_count += 1
+    # Nominal robot (17)/(27), semi-implicit Euler = prediction (19).
+    qd_n += dt * qdd
+    q_n += dt * qd_n
+    return CnricOutput(tau=tau, tau_c=tau_c, tau_a=tau_a, e_nr=e_nr, gtmu=gtmu, lam=lam, qdd=qdd,
+                       phi_n=phi, status=status, solve_time=solve_time, fallback=fallback,
+                       clamped=clamped)
+
+
+def _lambda_box_reference(self, phi, lo, hi):
+    """ConstrainedNric._lambda_box before the rewrite (boolean masks)."""
+    lo.fill(0.0)
+    hi.fill(1.0)
+    pos = phi > 0.0
+    neg = phi < 0.0
+    with np.errstate(divide='ignore', invalid='ignore'):
+        r_hi = 1.0 - self.phi_upper / phi
+        r_lo = 1.0 - self.phi_lower / phi
+    lo[pos] = np.maximum(0.0, r_hi[pos])
+    hi[pos] = np.minimum(1.0, r_lo[pos])
+    lo[neg] = np.maximum(0.0, r_lo[neg])
+    hi[neg] = np.minimum(1.0, r_hi[neg])
+
+
+class _ReferenceCnric(ConstrainedNric):
+    step = _step_reference
+    _lambda_box = _lambda_box_reference
+
+
+class _SharedSolver:
+    """Stands in for the reference controller's ProxSuite QP. Two ProxSuite QP objects fed the same
+    problems do not always agree to the last bit (measured: two outcome classes per fresh object,
+    x differing by up to ~3e-9 at eps_abs 1e-9, apparently the alignment of the object's own
+    buffers), so the reference does not get a QP of its own: update() checks that the problem it is
+    given is, bit for bit, the one the optimized controller's QP holds (H, g, l, u just passed, and
+    C = I kept from init()), solve() is a no-op and the results are that QP's."""
+
+    def __init__(self, qp):
+        self._qp = qp
+        self.settings = qp.settings
+        self.updates = 0
+
+    @property
+    def results(self):
+        return self._qp.results
+
+    def update(self, H=None, g=None, A=None, b=None, C=None, l=None, u=None):
+        model = self._qp.model
+        for name, given in (('H', H), ('g', g), ('C', C), ('l', l), ('u', u)):
+            held = np.asarray(getattr(model, name))
+            assert held.shape == given.shape and held.tobytes() == given.tobytes(), name
+        self.updates += 1
+
+    def solve(self):
+        pass
+
+
+class _GenericModel:
+    """NOMINAL through the EulerLagrangeModel methods only (no pinocchio model/data): the generic path."""
+
+    def __init__(self, inner):
+        self._inner = inner
+        self.dof = inner.dof
+
+    def mass_matrix(self, q):
+        return self._inner.mass_matrix(q)
+
+    def nonlinear_effects(self, q, qd):
+        return self._inner.nonlinear_effects(q, qd)
+
+
+class _OverridingModel(PinocchioModel):
+    def mass_matrix(self, q):
+        return super().mass_matrix(q)
+
+
+# Free motion (integer periods of 1 s: back at Q0, at rest) then the obstacle reference of traj_block.
+T_FREE_FB = 1.0
+W_FB = 2.0 * math.pi * np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0]) / T_FREE_FB
+AMP_FB = np.array([0.2, 0.15, -0.15, 0.2, 0.15, 0.2])
+
+
+def traj_free_then_block(t):
+    if t < T_FREE_FB:
+        c, s = np.cos(W_FB * t), np.sin(W_FB * t)
+        return Q0 + AMP_FB * (1 - c), AMP_FB * W_FB * s, AMP_FB * W_FB ** 2 * c
+    return traj_block(t - T_FREE_FB)
+
+
+OUT_ARRAYS = ('tau', 'tau_c', 'tau_a', 'e_nr', 'gtmu', 'lam', 'qdd', 'phi_n')
+OUT_SCALARS = ('status', 'fallback', 'clamped')
+TORQUE_LIMIT_EQ = np.array([60.0, 60.0, 30.0, 6.0, 3.0, 3.0])   # some ticks clamp
+
+
+def _compare_closed_loop(mode, duration, model=NOMINAL, **kw):
+    """Plant driven by the optimized controller; the reference controller (solver shared, see
+    _SharedSolver) gets the same measurements. Every 397th tick is a missed sample (dt = 2 DT passed
+    to step, the plant advances 2 DT), dt = DT is passed explicitly on every other tick, and ticks
+    1500-1502 get lower > upper bounds (fallback). Outputs are compared at the end, which also shows
+    that no returned array is overwritten by a later step."""
+    q_d0, _, _ = traj_free_then_block(0.0)
+    kw = dict(dict(dt=DT, mode=mode, q0=q_d0, torque_limit=TORQUE_LIMIT_EQ), **kw)
+    fast = ConstrainedNric(model, **kw)
+    ref = _ReferenceCnric(model, **kw)
+    if ref.qp is not None:
+        ref.qp = _SharedSolver(fast.qp)
+    q, qd, t = q_d0.copy(), np.zeros(6), 0.0
+    outs, refs, qps = [], [], []
+    k = 0
+    while t < duration:
+        q_d, qd_d, qdd_d = traj_free_then_block(t)
+        h = 2 * DT if k % 397 == 396 else DT
+        sabotage = 1500 <= k <= 1502 and mode != 'nric'
+        saved = []
+        for c in (fast, ref):
+            lo, up = (c.enr_lower, c.enr_upper) if mode == 'enr_bounds' else (c.tau_a_lower, c.tau_a_upper)
+            saved.append((lo, up, lo[2], up[2]))
+            if sabotage:
+                lo[2], up[2] = 1.0, -1.0
+        dt_arg = h if h != DT else (None if k % 2 else DT)
+        out = fast.step(q, qd, q_d, qd_d, qdd_d, dt=dt_arg)
+        o_ref = ref.step(q, qd, q_d, qd_d, qdd_d, dt=dt_arg)
+        for lo, up, l2, u2 in saved:
+            lo[2], up[2] = l2, u2
+        outs.append(out)
+        refs.append(o_ref)
+        if mode != 'nric':
+            qps.append(all(a.tobytes() == b.tobytes() for a, b in zip(fast.qp_matrices(), ref.qp_matrices())))
+        q, qd = rk4(q, qd, out.tau, spring, h)
+        t += h
+        k += 1
+    diff = {f: max(float(np.max(np.abs(getattr(a, f) - getattr(b, f)))) for a, b in zip(outs, refs))
+            for f in OUT_ARRAYS}
+    for f in OUT_SCALARS:
+        assert [getattr(a, f) for a in outs] == [getattr(b, f) for b in refs], f
+    for f in ('fallback_count', 'clamp_count', 'solve_count'):
+        assert getattr(fast, f) == getattr(ref, f), f
+    if mode != 'nric':
+        assert ref.qp.updates == fast.solve_count
+    bitwise = all(getattr(a, f).tobytes() == getattr(b, f).tobytes() for a, b in zip(outs, refs)
+                  for f in OUT_ARRAYS)
+    state = max(float(np.max(np.abs(fast.q_n - ref.q_n))), float(np.max(np.abs(fast.qd_n - ref.qd_n))))
+    return fast, dict(ticks=k, diff=diff, qp_same=all(qps), state=state, bitwise=bitwise,
+                      statuses=sorted(set(o.status for o in outs)))
+
+
+@pytest.mark.parametrize('mode', ['nric', 'enr_bounds', 'torque_limit'])
+def test_optimized_step_matches_reference_closed_loop(mode):
+    ctl, r = _compare_closed_loop(mode, 2.2)
+    assert ctl._pin is not None                    # the direct pinocchio path was the one tested
+    assert r['ticks'] >= 2000
+    for f in ('tau', 'e_nr', 'gtmu', 'lam'):
+        assert r['diff'][f] <= 1e-9, (f, r)
+    assert max(r['diff'].values()) <= 1e-9 and r['qp_same'] and r['state'] <= 1e-9, r
+    # the run exercised what it should
+    assert ctl.clamp_count > 0, r
+    if mode != 'nric':
+        assert ctl.fallback_count == 3 and 'infeasible_bounds' in r['statuses'], r
+        assert ctl.solve_count == r['ticks'] - 3
+    print(f'\n{mode}: {r["ticks"]} ticks, max |diff| {max(r["diff"].values()):.1e}, bitwise {r["bitwise"]}, '
+          f'clamps {ctl.clamp_count}, fallbacks {ctl.fallback_count}')
+
+
+@pytest.mark.parametrize('mode', ['enr_bounds', 'torque_limit'])
+def test_optimized_step_matches_reference_generic_model(mode):
+    ctl, r = _compare_closed_loop(mode, 0.8, model=_GenericModel(NOMINAL))
+    assert ctl._pin is None
+    assert max(r['diff'].values()) <= 1e-9 and r['qp_same'] and r['state'] <= 1e-9, r
+
+
+def test_direct_pinocchio_path_only_for_unmodified_pinocchio_models():
+    assert ConstrainedNric(NOMINAL)._pin is not None
+    assert ConstrainedNric(_GenericModel(NOMINAL))._pin is None
+    assert ConstrainedNric(_OverridingModel.from_urdf_string(arm_urdf()))._pin is None
+
+
+def test_lambda_box_matches_reference():
+    """Fast path (phi finite and != 0, bounds containing 0) and masked path, including zeros, signed
+    zeros, tiny/huge/inf/NaN phi, zero and infinite bounds, and bounds changed in place after
+    construction (re-validated: lower > 0 sends it to the masked path)."""
+    rng = np.random.default_rng(7)
+    ctl = ConstrainedNric(NOMINAL, dt=DT, mode='torque_limit', q0=Q0)
+    special = np.array([0.0, -0.0, 1e-300, -1e-300, 1e300, np.inf, -np.inf, np.nan, 0.3, -0.2])
+    bounds = [(ctl.phi_lower.copy(), ctl.phi_upper.copy()), (np.zeros(6), np.full(6, 0.5)),
+              (np.full(6, -np.inf), np.full(6, np.inf)), (np.full(6, -0.1), np.zeros(6)),
+              (np.full(6, 0.05), np.full(6, 0.5))]                      # last: lower > 0 (invalid)
+    for lower, upper in bounds:
+        ctl.phi_lower[:], ctl.phi_upper[:] = lower, upper
+        for k in range(300):
+            phi = rng.standard_normal(6) * 10.0 ** rng.uniform(-3, 3, 6)
+            if k % 3:
+                idx = rng.integers(0, 6, rng.integers(1, 3))
+                phi[idx] = rng.choice(special, idx.size)
+            lo, hi, lo_r, hi_r = np.empty(6), np.empty(6), np.empty(6), np.empty(6)
+            with np.errstate(over='ignore'):
+                ctl._lambda_box(phi, lo, hi)
+                _lambda_box_reference(ctl, phi, lo_r, hi_r)
+            for a, b in ((lo, lo_r), (hi, hi_r)):
+                same = np.array_equal(a, b, equal_nan=True) and np.array_equal(np.signbit(a), np.signbit(b))
+                assert same, (phi, lower, upper, a, b)
+
+
+def test_non_finite_measurement_matches_reference():
+    for mode in ('enr_bounds', 'torque_limit'):
+        fast = ConstrainedNric(NOMINAL, dt=DT, mode=mode, q0=Q0, torque_limit=TORQUE_LIMIT_EQ)
+        ref = _ReferenceCnric(NOMINAL, dt=DT, mode=mode, q0=Q0, torque_limit=TORQUE_LIMIT_EQ)
+        ref.qp = _SharedSolver(fast.qp)
+        for k in range(8):
+            q_d, qd_d, qdd_d = traj_free(k * DT)
+            q_r, qd_r = Q0 + 0.001 * k, np.full(6, 0.01)
+            if k == 3:
+                q_r = q_r.copy()
+                q_r[1] = np.nan
+            if k == 5:
+                qd_r = qd_r.copy()
+                qd_r[4] = np.inf
+            outs = [c.step(q_r, qd_r, q_d, qd_d, qdd_d) for c in (fast, ref)]
+            for f in OUT_ARRAYS:
+                assert np.array_equal(getattr(outs[0], f), getattr(outs[1], f), equal_nan=True), (mode, k, f)
+            for f in OUT_SCALARS:
+                assert getattr(outs[0], f) == getattr(outs[1], f), (mode, k, f)
+            if k in (3, 5):
+                assert outs[0].status == 'non_finite_problem' and outs[0].clamped
+        for f in ('fallback_count', 'clamp_count', 'solve_count'):
+            assert getattr(fast, f) == getattr(ref, f), (mode, f)
+        assert np.array_equal(fast.q_n, ref.q_n) and np.array_equal(fast.qd_n, ref.qd_n)
+
+
+def test_outputs_do_not_alias_controller_buffers():
+    for mode in ('nric', 'enr_bounds', 'torque_limit'):
+        ctl = ConstrainedNric(NOMINAL, dt=DT, mode=mode, q0=Q0)
+        q_d, qd_d, qdd_d = traj_free(0.3)
+        a = ctl.step(Q0, np.zeros(6), q_d, qd_d, qdd_d)
+        b = ctl.step(Q0, np.zeros(6), q_d, qd_d, qdd_d)
+        bufs = [v for v in vars(ctl).values() if isinstance(v, np.ndarray)]
+        arrays = [getattr(o, f) for o in (a, b) for f in OUT_ARRAYS]
+        for i, x in enumerate(arrays):
+            assert not any(np.shares_memory(x, buf) for buf in bufs), (mode, i)
+            assert not any(np.shares_memory(x, y) for y in arrays[i + 1:]), (mode, i)
 
 
 def test_zz_report_solve_times():

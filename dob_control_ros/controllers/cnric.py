@@ -64,6 +64,14 @@ matrix and a minus in front; the product is +Phi G_1^T mu_1, as derived above.
 Safety: non-finite / lower > upper bounds, a ProxSuite status other than SOLVED, or a non-finite
 solution fall back to the NRIC law (qdd* = qdd_free, lambda = 0, gtmu = 0) for that tick, counted in
 ``fallback_count``; the command is clamped to the actuator limits (counted in ``clamp_count``).
+
+Implementation (per-tick cost at 2 kHz): step() evaluates exactly the formulas above, operation by
+operation in the same order, with intermediate results in preallocated buffers (ufuncs with ``out``),
+so its results are the ones of the plain numpy expressions bit for bit. The arrays it returns are fresh
+every tick (a CnricOutput stays valid after the next step). H, g, l, u live in one flat buffer (one
+finiteness check); C = I is passed to ProxSuite once, at init(), and kept by update(). With a
+PinocchioModel the controller calls pin.crba / pin.nonLinearEffects on the model's own pin.Model /
+pin.Data (checked at construction to give the model's mass_matrix / nonlinear_effects bit for bit).
 """
 import math
 import time
@@ -73,6 +81,12 @@ import numpy as np
 from proxsuite import proxqp
 
 from dob_control_ros.controllers.gains import per_joint
+
+_SOLVED = proxqp.QPSolverOutput.PROXQP_SOLVED
+# ufuncs used per tick (module names: fewer lookups)
+_add, _sub, _mul, _div, _neg = np.add, np.subtract, np.multiply, np.divide, np.negative
+_max, _min, _isfinite, _less_equal = np.maximum, np.minimum, np.isfinite, np.less_equal
+_all, _equal = np.logical_and.reduce, np.equal
 
 MODES = ('nric', 'enr_bounds', 'torque_limit')
 
@@ -176,18 +190,47 @@ class ConstrainedNric:
         self.fallback_count = 0
         self.clamp_count = 0
         self.solve_count = 0
+        self._pin = _pinocchio_direct(model, self.q_n, self.qd_n)
 
         # a_i of the tau_a prediction (constant).
         self._a = self.K * self.dt * (1.0 + self.lp * self.dt)
         nx = 2 * n if mode == 'torque_limit' else n
         self.nx = nx
-        self._H = np.zeros((nx, nx))
-        self._g = np.zeros(nx)
+        # H, g, l, u are views of one flat buffer, so one reduction checks them all for finiteness.
+        self._qpbuf = np.zeros(nx * nx + 3 * nx)
+        self._H = self._qpbuf[:nx * nx].reshape(nx, nx)
+        self._g, self._l, self._u = (self._qpbuf[nx * nx + i * nx:nx * nx + (i + 1) * nx] for i in range(3))
         self._C = np.eye(nx)
-        self._l = np.zeros(nx)
-        self._u = np.zeros(nx)
-        self._zero = np.zeros(n)
+        # M_n: enr_bounds writes it straight into H (H = M_n); otherwise its own buffer.
+        self._M = self._H if mode == 'enr_bounds' else np.zeros((n, n))
+        i, j = np.indices((n, n))
+        self._sym = (np.minimum(i, j) * n + np.maximum(i, j)).ravel()   # M[i, j] <- M[min(i,j), max(i,j)]
+        self._M_flat = self._M.reshape(-1)
+        # Scalars as 0-d arrays: a ufunc takes them faster than Python floats (same values).
+        self._dt_, self._dt2_ = np.array(self.dt), np.array(self.dt * self.dt)
+        self._0_, self._1_ = np.array(0.0), np.array(1.0)
+        # Scratch (never returned).
         self._tmp = np.zeros(n)
+        self._tmp2 = np.zeros(n)
+        self._ed = np.zeros(n)
+        self._p = np.zeros(n)
+        self._nlim = np.zeros(n)
+        # Boolean scratch: [isfinite(H, g, l, u), l <= u] and [isfinite(x), isfinite(z)], one reduction each.
+        self._ok_qp = np.zeros(self._qpbuf.size + nx, dtype=bool)
+        self._ok_fin, self._ok_lu = self._ok_qp[:self._qpbuf.size], self._ok_qp[self._qpbuf.size:]
+        self._ok_xz = np.zeros(2 * nx, dtype=bool)
+        self._ok_x, self._ok_z = self._ok_xz[:nx], self._ok_xz[nx:]
+        self._ok_n = np.zeros(n, dtype=bool)                  # phi finite; tau == raw
+        self._r_hi, self._r_lo = np.zeros(n), np.zeros(n)   # lambda box scratch
+        self._phi_key, self._phi_ok = None, False
+        if mode == 'torque_limit':
+            H = self._H
+            self._H11, self._H12, self._H21, self._H22 = H[:n, :n], H[:n, n:], H[n:, :n], H[n:, n:]
+            self._H_top, self._H_bottom = H[:n], H[n:]
+            self._cI, self._cI_c = self.c * np.eye(n), self.c        # c I (rebuilt if c is changed)
+            self._g1, self._g2 = self._g[:n], self._g[n:]
+            self._l1, self._l2 = self._l[:n], self._l[n:]
+            self._u1, self._u2 = self._u[:n], self._u[n:]
         self.qp = None
         if mode != 'nric':
             self.qp = proxqp.dense.QP(nx, 0, nx)
@@ -198,6 +241,8 @@ class ConstrainedNric:
             s.verbose = False
             s.compute_timings = False
             # Fixed dimensions: init once with a placeholder problem, then update() every tick.
+            # C = I is given here only: update() without C keeps the model's C (update_preconditioner
+            # defaults to False, so the Ruiz scaling computed here is kept, as before).
             np.fill_diagonal(self._H, 1.0)
             self._l.fill(-1.0)
             self._u.fill(1.0)
@@ -213,89 +258,167 @@ class ConstrainedNric:
         """Copies of the last QP (H, g, C, l, u), for checks (e.g. a cold solve)."""
         return self._H.copy(), self._g.copy(), self._C.copy(), self._l.copy(), self._u.copy()
 
-    def step(self, q_r, qd_r, q_d, qd_d, qdd_d):
-        n, dt = self.n, self.dt
-        q_n, qd_n = self.q_n, self.qd_n
-        m = self.model.mass_matrix(q_n)
-        nle = self.model.nonlinear_effects(q_n, qd_n)          # C_n qd_n + g_n
-        phi = -(self.kv * (qd_n - qd_d) + self.kp * (q_n - q_d))
-        qdd_free = qdd_d + phi                                   # (16) = M^-1 (tau_c - C qd - g)
-        e_nr = q_n - q_r
-        ed_nr = qd_n - qd_r
-        tau_a = self.K * (ed_nr + self.lp * e_nr)               # (2)
-        # One-step prediction terms (19)-(20).
-        p = e_nr + dt * ed_nr                                    # e_nr[k+1] = p + dt^2 qdd
+    def step(self, q_r, qd_r, q_d, qd_d, qdd_d, dt=None):
+        """One control period. ``dt`` (default: the constructor's) is the interval the nominal robot is
+        advanced over and the one-step prediction (19) uses: a node that missed a state sample passes the
+        real interval, so the nominal robot stays aligned in time with the real one and with q_d.
 
-        lam = np.zeros(n)
-        gtmu = np.zeros(n)
+        Every array in the returned CnricOutput is freshly allocated (none is a buffer of the
+        controller), so outputs kept by the caller stay valid after the next step."""
+        # Per-tick cost is dominated by the number of numpy calls on n-vectors: ufuncs are called
+        # with a preallocated ``out`` (positional) where the result is not returned, and each one is
+        # an operation of the plain formula on the same operands (bit-identical results; see
+        # test_cnric.py, which keeps the plain version as the reference).
+        if dt is None or dt == self.dt:
+            dt, a_tau, dt_, dt2_ = self.dt, self._a, self._dt_, self._dt2_
+        else:
+            if not (math.isfinite(dt) and dt > 0.0):
+                raise ValueError(f'C-NRIC: step dt must be finite and > 0, got {dt}')
+            a_tau = self.K * dt * (1.0 + self.lp * dt)
+            dt_, dt2_ = np.array(dt), np.array(dt * dt)
+        sub, mul, add, neg = _sub, _mul, _add, _neg
+        n, mode = self.n, self.mode
+        q_n, qd_n = self.q_n, self.qd_n
+        t1, t2 = self._tmp, self._tmp2
+        m = self._M
+        pin = self._pin
+        if pin is not None:
+            # PinocchioModel.mass_matrix / nonlinear_effects with fewer temporaries: crba's upper
+            # triangle gathered into both halves; "+ 0.0" turns -0.0 into 0.0 exactly like
+            # np.triu(m) + np.triu(m, 1).T does (bit-identical M).
+            mdl = self.model
+            add(pin.crba(mdl.model, mdl.data, q_n).take(self._sym), self._0_, self._M_flat)
+            nle = pin.nonLinearEffects(mdl.model, mdl.data, q_n, qd_n)     # C_n qd_n + g_n
+        else:
+            np.copyto(m, self.model.mass_matrix(q_n))
+            nle = self.model.nonlinear_effects(q_n, qd_n)                   # C_n qd_n + g_n
+        # phi = -(k_v e_nd' + k_p e_nd)                                                  (9)
+        phi = sub(qd_n, qd_d)
+        mul(phi, self.kv, phi)
+        mul(sub(q_n, q_d, t1), self.kp, t1)
+        neg(add(phi, t1, phi), phi)
+        qdd_free = add(qdd_d, phi)                               # (16) = M^-1 (tau_c - C qd - g)
+        e_nr = sub(q_n, q_r)
+        ed_nr = sub(qd_n, qd_r, self._ed)
+        tau_a = mul(self.lp, e_nr)
+        mul(add(tau_a, ed_nr, tau_a), self.K, tau_a)            # (2) K (e_nr' + L_p e_nr)
+        # One-step prediction terms (19)-(20): e_nr[k+1] = p + dt^2 qdd.
+        p = add(mul(ed_nr, dt_, self._p), e_nr, self._p)
+
+        lam = gtmu = None
         status, solve_time, fallback = 'none', 0.0, False
         qdd = qdd_free
-        if self.mode != 'nric':
+        if mode != 'nric':
             H, g, l, u = self._H, self._g, self._l, self._u
-            if self.mode == 'enr_bounds':
-                H[:, :] = m
-                np.matmul(m, qdd_free, out=g)
-                np.negative(g, out=g)
-                np.subtract(self.enr_lower, p, out=l)
-                l /= dt * dt
-                np.subtract(self.enr_upper, p, out=u)
-                u /= dt * dt
+            if mode == 'enr_bounds':
+                # H = M_n (m is H's buffer), g = -M_n qdd_free, box (21)-(22)
+                neg(m.dot(qdd_free, g), g)
+                _div(sub(self.enr_lower, p, l), dt2_, l)
+                _div(sub(self.enr_upper, p, u), dt2_, u)
             else:
-                mphi = m * phi                                   # M Phi (columns scaled)
-                H[:n, :n] = m
-                H[:n, n:] = mphi
-                H[n:, :n] = mphi.T
-                H[n:, n:] = phi[:, None] * mphi
-                H[n:, n:] += self.c * np.eye(n)
-                np.matmul(m, qdd_free, out=self._tmp)
-                g[:n] = -self._tmp
-                g[n:] = -phi * self._tmp
-                b = self.K * (ed_nr + self.lp * p)               # predicted tau_a[k+1] = b + a qdd
-                l[:n] = (self.tau_a_lower - b) / self._a
-                u[:n] = (self.tau_a_upper - b) / self._a
-                self._lambda_box(phi, l[n:], u[n:])
-            if not (np.all(np.isfinite(l)) and np.all(np.isfinite(u)) and np.all(np.isfinite(H))
-                    and np.all(np.isfinite(g))):
-                status, fallback = 'non_finite_problem', True
-            elif np.any(l > u):
-                status, fallback = 'infeasible_bounds', True
+                # H = [[M, M Phi], [Phi M, Phi M Phi + c I]] written block by block into H.
+                h12, h22 = self._H12, self._H22
+                np.copyto(self._H11, m)
+                mul(m, phi, h12)                                 # M Phi (columns scaled)
+                if pin is not None:
+                    # [Phi M, Phi M Phi] = Phi [M, M Phi] in one go: M is symmetric bit for bit, so
+                    # (Phi M)_ij = phi_i m_ij = (M Phi)^T_ij.
+                    mul(phi[:, None], self._H_top, self._H_bottom)
+                else:
+                    np.copyto(self._H21, h12.T)
+                    mul(phi[:, None], h12, h22)
+                if self.c != self._cI_c:
+                    self._cI, self._cI_c = self.c * np.eye(n), self.c
+                add(h22, self._cI, h22)                          # + c I (all of it: -0.0 + 0.0 = 0.0)
+                g1 = neg(m.dot(qdd_free, t1), self._g1)          # -M qdd_free (t1 = M qdd_free)
+                mul(phi, g1, self._g2)                           # -Phi M qdd_free
+                b = mul(self.lp, p, t2)
+                mul(add(b, ed_nr, b), self.K, b)                 # predicted tau_a[k+1] = b + a qdd
+                _div(sub(self.tau_a_lower, b, self._l1), a_tau, self._l1)
+                _div(sub(self.tau_a_upper, b, self._u1), a_tau, self._u1)
+                self._lambda_box(phi, self._l2, self._u2)
+            # H, g, l, u all finite and l <= u: one reduction (which one failed only when one did).
+            _isfinite(self._qpbuf, self._ok_fin)
+            _less_equal(l, u, self._ok_lu)
+            if not _all(self._ok_qp):
+                if not _all(self._ok_fin):
+                    status, fallback = 'non_finite_problem', True
+                else:
+                    status, fallback = 'infeasible_bounds', True
             else:
-                self.qp.update(H=H, g=g, C=self._C, l=l, u=u)
+                self.qp.update(H=H, g=g, l=l, u=u)               # C = I stays from init()
                 t0 = time.perf_counter()
                 self.qp.solve()
                 solve_time = time.perf_counter() - t0
                 self.solve_count += 1
                 res = self.qp.results
-                if res.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
-                    status, fallback = str(res.info.status).split('.')[-1], True
-                elif not (np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.z))):
-                    status, fallback = 'non_finite_solution', True
+                st = res.info.status
+                if st != _SOLVED:
+                    status, fallback = str(st).split('.')[-1], True
                 else:
-                    status = 'solved'
                     x, z = res.x, res.z
-                    qdd = x[:n].copy()
-                    gtmu = z[:n].copy()
-                    if self.mode == 'torque_limit':
-                        lam = x[n:].copy()
+                    _isfinite(x, self._ok_x)
+                    _isfinite(z, self._ok_z)
+                    if not _all(self._ok_xz):
+                        status, fallback = 'non_finite_solution', True
+                    else:
+                        status = 'solved'
+                        if mode == 'torque_limit':
+                            xc = x.copy()
+                            qdd, lam = xc[:n], xc[n:]            # views of a fresh copy
+                        else:
+                            qdd = x.copy()
+                        gtmu = z[:n].copy()
             if fallback:
                 self.fallback_count += 1
                 qdd = qdd_free
+                lam = gtmu = None
 
-        tau_c = m @ (qdd_d + (1.0 - lam) * phi) + nle            # (9) / (23)
-        raw = tau_c + tau_a                                      # (10)
-        tau = np.clip(raw, -self.torque_limit, self.torque_limit)
-        clamped = bool(np.any(tau != raw))
+        # tau_c = M_n (qdd_d + (1 - lambda*) phi_n) + C_n qd_n + g_n                   (9) / (23)
+        if lam is not None:
+            w = mul(sub(self._1_, lam, t2), phi, t2)
+            tau_c = add(m.dot(add(w, qdd_d, w), t1), nle)
+        elif mode == 'enr_bounds':
+            tau_c = sub(nle, self._g)                            # g = -M qdd_free (lambda = 0)
+        elif mode == 'nric':
+            tau_c = add(m.dot(qdd_free, t1), nle)
+        else:
+            tau_c = add(t1, nle)                                 # torque_limit: t1 = M qdd_free already
+        raw = add(tau_c, tau_a, t2)                              # (10)
+        # np.clip(raw, -limit, limit) = min(max(raw, -limit), limit); limit is read every tick.
+        lim = self.torque_limit
+        tau = _max(raw, neg(lim, self._nlim))
+        _min(tau, lim, out=tau)
+        clamped = not _all(_equal(tau, raw, self._ok_n))      # any(tau != raw) (NaN != NaN)
         if clamped:
             self.clamp_count += 1
         # Nominal robot (17)/(27), semi-implicit Euler = prediction (19).
-        qd_n += dt * qdd
-        q_n += dt * qd_n
-        return CnricOutput(tau=tau, tau_c=tau_c, tau_a=tau_a, e_nr=e_nr, gtmu=gtmu, lam=lam, qdd=qdd,
-                           phi_n=phi, status=status, solve_time=solve_time, fallback=fallback,
-                           clamped=clamped)
+        add(qd_n, mul(qdd, dt_, t1), qd_n)
+        add(q_n, mul(qd_n, dt_, t1), q_n)
+        if lam is None:
+            lam = np.zeros(n)
+        if gtmu is None:
+            gtmu = np.zeros(n)
+        # positional, in field order (cheaper than keywords)
+        return CnricOutput(tau, tau_c, tau_a, e_nr, gtmu, lam, qdd, phi, status, solve_time, fallback,
+                           clamped)
 
     def _lambda_box(self, phi, lo, hi):
-        """Box on lambda from (26) and lambda in [0, 1] (module doc)."""
+        """Box on lambda from (26) and lambda in [0, 1] (module doc), written into lo, hi.
+
+        Per joint: phi_i > 0: [max(0, 1 - phi_hi/phi_i), min(1, 1 - phi_lo/phi_i)]; phi_i < 0: the two
+        ratios swap; phi_i = 0 (or NaN): [0, 1]."""
+        if (np.count_nonzero(phi) == self.n and _all(_isfinite(phi, self._ok_n))
+                and self._phi_bounds_contain_zero()):
+            # Every phi_i finite and != 0, phi_lo <= 0 <= phi_hi: the ratio the lower end uses
+            # (phi_hi/phi_i if phi_i > 0, phi_lo/phi_i if phi_i < 0) is the larger one, >= 0; the
+            # other one is <= 0, so the upper end is min(1, 1 - (<= 0)) = 1. Same values as the
+            # masked form below (bit for bit), fewer operations.
+            r_hi, r_lo = self._r_hi, self._r_lo
+            _max(_div(self.phi_upper, phi, r_hi), _div(self.phi_lower, phi, r_lo), out=r_hi)
+            _max(_sub(self._1_, r_hi, r_hi), self._0_, out=lo)
+            hi.fill(1.0)
+            return
         lo.fill(0.0)
         hi.fill(1.0)
         pos = phi > 0.0
@@ -307,3 +430,47 @@ class ConstrainedNric:
         hi[pos] = np.minimum(1.0, r_lo[pos])
         lo[neg] = np.maximum(0.0, r_lo[neg])
         hi[neg] = np.minimum(1.0, r_hi[neg])
+
+    def _phi_bounds_contain_zero(self):
+        """phi_lower <= 0 <= phi_upper (the constructor checks it; the arrays are public and read every
+        tick, so it is re-checked whenever their contents change)."""
+        up, lo = self.phi_upper, self.phi_lower
+        if not (type(up) is np.ndarray and type(lo) is np.ndarray):
+            return False
+        key = up.tobytes() + lo.tobytes()
+        if key != self._phi_key:
+            self._phi_key = key
+            self._phi_ok = bool(up.dtype == lo.dtype == np.float64 and up.shape == lo.shape == (self.n,)
+                                and np.all(lo <= 0.0) and np.all(up >= 0.0))
+        return self._phi_ok
+
+
+def _pinocchio_direct(model, q, qd):
+    """The pinocchio module if ``model`` is a PinocchioModel (or a subclass keeping its mass_matrix and
+    nonlinear_effects) over a pin.Model/pin.Data pair: step() then calls pin.crba and
+    pin.nonLinearEffects on ``model.model``, ``model.data`` (read every tick) instead of the model's
+    methods, which compute the same values with extra temporaries. Checked here, at (q, qd + 0.5), to
+    give the methods' values bit for bit. Else None (step() calls the methods)."""
+    if not (hasattr(model, 'model') and hasattr(model, 'data')):
+        return None
+    try:
+        import pinocchio as pin
+        from dob_control_ros.models.pinocchio_model import PinocchioModel
+    except ImportError:
+        return None
+    cls = type(model)
+    if not (isinstance(model.model, pin.Model) and isinstance(model.data, pin.Data)
+            and getattr(cls, 'mass_matrix', None) is PinocchioModel.mass_matrix
+            and getattr(cls, 'nonlinear_effects', None) is PinocchioModel.nonlinear_effects):
+        return None
+    n = model.dof
+    i, j = np.indices((n, n))
+    qd = qd + 0.5
+    try:
+        m = np.add(pin.crba(model.model, model.data, q).take(np.minimum(i, j) * n + np.maximum(i, j)), 0.0)
+        nle = pin.nonLinearEffects(model.model, model.data, q, qd).copy()
+        same = (m.tobytes() == np.asarray(model.mass_matrix(q), dtype=float).tobytes()
+                and nle.tobytes() == np.asarray(model.nonlinear_effects(q, qd), dtype=float).tobytes())
+    except Exception:                                   # noqa: BLE001 - any mismatch: use the methods
+        return None
+    return pin if same else None
