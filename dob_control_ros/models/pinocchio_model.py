@@ -9,6 +9,12 @@
 Only models with nq == nv (revolute and prismatic joints; no floating base, no continuous joint,
 whose configuration is (cos, sin)) fit the q-in-R^N interface of EulerLagrangeModel.
 
+Motor (armature) inertia: ``armature`` per joint is pinocchio's Model.armature, the reflected rotor
+inertia added to the diagonal of M by crba and used by aba (a geared arm's dominant wrist inertia).
+Parametric uncertainty for a simulated "true" robot: ``perturbed_inertias`` scales link masses and
+rotational inertias and shifts the CoMs. A contact point on a link: ``add_point_frame`` and
+``point_state`` (position, velocity and translational Jacobian in the world frame).
+
 One pin.Data per instance, reused by every call, so an instance is not thread-safe; the returned
 arrays are copies and stay valid after the next call. Pure numpy + pinocchio; no ROS.
 """
@@ -28,7 +34,7 @@ class PinocchioModel(EulerLagrangeModel):
     ``gravity`` is the gravity acceleration vector in the URDF root frame (default [0, 0, -9.81]).
     """
 
-    def __init__(self, urdf, gravity=(0.0, 0.0, -GRAVITY)):
+    def __init__(self, urdf, gravity=(0.0, 0.0, -GRAVITY), armature=None):
         if isinstance(urdf, pin.Model):
             model = urdf.copy()
             source = 'pin.Model'
@@ -60,6 +66,12 @@ class PinocchioModel(EulerLagrangeModel):
         if g.shape != (3,) or not np.all(np.isfinite(g)):
             raise ValueError(f'gravity must be a finite 3-vector, got {gravity!r}')
         model.gravity = pin.Motion(g, np.zeros(3))
+        if armature is not None:
+            a = np.asarray(armature, dtype=float)
+            a = np.full(model.nv, float(a)) if a.ndim == 0 else a
+            if a.shape != (model.nv,) or not np.all(np.isfinite(a)) or np.any(a < 0.0):
+                raise ValueError(f'armature must be {model.nv} finite values >= 0 (one per joint), got {armature!r}')
+            model.armature = a.copy()
 
         self.model = model
         self.data = model.createData()
@@ -68,12 +80,12 @@ class PinocchioModel(EulerLagrangeModel):
         self._zero = np.zeros(self.dof)
 
     @classmethod
-    def from_urdf_file(cls, path, gravity=(0.0, 0.0, -GRAVITY)):
+    def from_urdf_file(cls, path, gravity=(0.0, 0.0, -GRAVITY), armature=None):
         path = os.fspath(path)
         if not os.path.isfile(path):
             raise ValueError(f'URDF file {path!r} does not exist')
         return cls(_build(pin.buildModelFromUrdf, path, f'URDF file {path!r}'),
-                   gravity=gravity)
+                   gravity=gravity, armature=armature)
 
     @classmethod
     def from_urdf_string(cls, xml, gravity=(0.0, 0.0, -GRAVITY)):
@@ -105,6 +117,56 @@ class PinocchioModel(EulerLagrangeModel):
     def inverse_dynamics(self, q, qd, qdd):
         """M qdd + N (RNEA)."""
         return pin.rnea(self.model, self.data, self._vec(q), self._vec(qd), self._vec(qdd)).copy()
+
+    # ---------------------------------------------------------------------------------------
+    def add_point_frame(self, name, parent_frame, offset=(0.0, 0.0, 0.0)):
+        """Add an operational frame ``name`` at ``offset`` (m, in ``parent_frame``'s axes) from an
+        existing frame (a link or tool frame of the URDF); returns its frame id."""
+        if not self.model.existFrame(parent_frame):
+            names = [f.name for f in self.model.frames][1:]
+            raise ValueError(f'frame {parent_frame!r} is not in the model; frames: {names}')
+        off = np.asarray(offset, dtype=float)
+        if off.shape != (3,) or not np.all(np.isfinite(off)):
+            raise ValueError(f'point offset must be a finite 3-vector, got {offset!r}')
+        pid = self.model.getFrameId(parent_frame)
+        parent = self.model.frames[pid]
+        frame = pin.Frame(name, parent.parentJoint, pid, parent.placement * pin.SE3(np.eye(3), off),
+                          pin.FrameType.OP_FRAME)
+        fid = self.model.addFrame(frame)
+        self.data = self.model.createData()
+        return fid
+
+    def point_state(self, frame_id, q, qd):
+        """(p, v, J): world position and velocity of the frame's origin and its 3 x n translational
+        Jacobian (v = J qd), all in the world (URDF root) frame."""
+        q, qd = self._vec(q), self._vec(qd)
+        pin.forwardKinematics(self.model, self.data, q, qd)
+        pin.updateFramePlacement(self.model, self.data, frame_id)
+        p = self.data.oMf[frame_id].translation.copy()
+        v = pin.getFrameVelocity(self.model, self.data, frame_id, pin.LOCAL_WORLD_ALIGNED).linear.copy()
+        jac = pin.computeFrameJacobian(self.model, self.data, q, frame_id, pin.LOCAL_WORLD_ALIGNED)[:3].copy()
+        return p, v, jac
+
+
+def perturbed_inertias(model, mass_scale=1.0, inertia_scale=1.0, com_offset=None):
+    """A copy of ``model`` (pin.Model) whose body i (joint i's link, i = 1..n) has mass x mass_scale[i],
+    rotational inertia about its CoM x inertia_scale[i], CoM shifted by com_offset[i] (m, body axes):
+    the parametric uncertainty between a CAD model and the real robot. Scalars apply to every body."""
+    n = model.njoints - 1
+    ms = np.broadcast_to(np.asarray(mass_scale, dtype=float), (n,))
+    js = np.broadcast_to(np.asarray(inertia_scale, dtype=float), (n,))
+    co = np.zeros((n, 3)) if com_offset is None else np.asarray(com_offset, dtype=float).reshape(n, 3)
+    for name, v in (('mass_scale', ms), ('inertia_scale', js)):
+        if not np.all(np.isfinite(v)) or np.any(v <= 0.0):
+            raise ValueError(f'{name} must be finite and > 0 per body, got {v}')
+    if not np.all(np.isfinite(co)):
+        raise ValueError(f'com_offset must be finite, got {co}')
+    out = model.copy()
+    for i in range(1, model.njoints):
+        body = model.inertias[i]
+        out.inertias[i] = pin.Inertia(ms[i - 1] * body.mass, body.lever + co[i - 1],
+                                      js[i - 1] * body.inertia.copy())
+    return out
 
 
 def _build(builder, arg, what):
