@@ -31,6 +31,7 @@ setup(
             'bag_player = dob_control_ros.nodes.player_node:main',
             'el_plant = sim_nodes.el_plant:main',
             'ctc_controller = dob_control_ros.nodes.ctc_controller:main',
+            'cnric_controller = dob_control_ros.nodes.cnric_controller:main',
             'teleop_controller = dob_control_ros.nodes.teleop_controller:main',
             'operator_environment = sim_nodes.operator_environment:main',
             'scenario_runner = dob_control_ros.runner:main',

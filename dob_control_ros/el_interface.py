@@ -16,7 +16,9 @@ Per robot, with prefix P (``/phantom``, ``/master``, ``/slave``). Few topics per
                                                      publishes the acceleration it knows; the lumped disturbance
                                                      against a nominal model is computed offline from it
     P/joint_commands        sensor_msgs/JointState   controller -> plant: effort = torque command; stamp = the
-                                                     controller's clock at the tick (its rate and jitter)
+                                                     controller's clock at the tick (CTC, teleoperation: its rate
+                                                     and jitter) or, from C-NRIC, the stamp of the joint_states
+                                                     sample it answers (a lockstep plant waits for that answer)
     P/external_wrench       geometry_msgs/WrenchStamped  operator/environment -> plant: force on the tip (base
                                                      frame, force.x/y)
     P/sensed_wrench         geometry_msgs/WrenchStamped  plant: the tip force sensor, force acting on the robot
@@ -24,11 +26,21 @@ Per robot, with prefix P (``/phantom``, ``/master``, ``/slave``). Few topics per
 
 Controller outputs:
 
+    P/contact_wrench        geometry_msgs/WrenchStamped  plant (seed 001 arm): force of the obstacle / egg on the
+                                                     robot at the contact point, world frame (frame_id 'world'),
+                                                     torque 0; same stamp as joint_states
     P/controller/state      trajectory_msgs/JointTrajectory  CTC, one per tick; stamp = stamp of the
                                                      joint_states sample used; one point: positions,
                                                      velocities, accelerations = q_r, q_r', q_r''; effort =
                                                      tau_hat (the disturbance estimate); time_from_start = age
                                                      of the sample when used. All NaN when the input was rejected
+    P/controller/nric       std_msgs/Float64MultiArray  C-NRIC (seed 001) telemetry, every tick, sent in
+                                                     batches (telemetry_batch ticks per message, 100 Hz at 2 kHz:
+                                                     one message costs ~0.17 ms of CPU per subscriber here, so
+                                                     one per tick would not fit). layout.dim[0] = ('tick', rows),
+                                                     dim[1] = (NRIC_FIELDS joined by ',', columns): each row is one
+                                                     tick, its columns named there (vectors as name[i]); see
+                                                     NRIC_COLUMNS / nric_rows() below
     P/controller/estimate   geometry_msgs/WrenchStamped  teleoperation: the Cartesian NDOB estimate f_d_hat;
                                                      stamp = the state sample it refers to
     P/channel               trajectory_msgs/MultiDOFJointTrajectory  teleoperation: the side's end-effector x, x',
@@ -45,6 +57,8 @@ EXTERNAL_WRENCH = 'external_wrench'
 SENSED_WRENCH = 'sensed_wrench'
 CHANNEL = 'channel'
 CONTROLLER_STATE = 'controller/state'
+NRIC_STATE = 'controller/nric'
+CONTACT_WRENCH = 'contact_wrench'
 ESTIMATE = 'controller/estimate'
 HAND_TARGET = '/operator/hand_target'
 DIAGNOSTICS = '/diagnostics'
@@ -58,9 +72,55 @@ TYPES = {
     CHANNEL: 'trajectory_msgs/msg/MultiDOFJointTrajectory',
     CONTROLLER_STATE: 'trajectory_msgs/msg/JointTrajectory',
     ESTIMATE: 'geometry_msgs/msg/WrenchStamped',
+    NRIC_STATE: 'std_msgs/msg/Float64MultiArray',
+    CONTACT_WRENCH: 'geometry_msgs/msg/WrenchStamped',
 }
 
 
 def topic(prefix, name):
     """'/phantom' + 'joint_states' -> '/phantom/joint_states'."""
     return prefix.rstrip('/') + '/' + name
+
+
+# C-NRIC telemetry row (P/controller/nric). Scalars first, then per-joint vectors of n values each.
+#   state_sec, state_nanosec   stamp of the joint_states sample used (the plant's clock)
+#   tick_sec, tick_nanosec     our clock at the tick (the loop's rate and jitter; = joint_commands' stamp)
+#   status                     NRIC_STATUS code of the tick
+#   solve_time                 QP solve time [s] (0 without a QP)
+#   age                        how long the sample had waited here when used [s]
+#   dt                         interval the nominal robot advanced over [s]
+#   vectors: q_r, qd_r (the joint_states sample used, as received), q_n, qd_n (nominal robot at the tick), qdd (integrated q_n''), tau_c (9)/(23), q_d, qd_d,
+#            qdd_d, tau_a (2), e_nr, lambda, phi_n, gtmu (G^T mu*, N m), tau (the command sent, clamped)
+NRIC_SCALARS = ('state_sec', 'state_nanosec', 'tick_sec', 'tick_nanosec', 'status', 'solve_time', 'age', 'dt')
+NRIC_VECTORS = ('q_r', 'qd_r', 'q_n', 'qd_n', 'qdd', 'tau_c', 'q_d', 'qd_d', 'qdd_d', 'tau_a', 'e_nr', 'lambda',
+                'phi_n', 'gtmu', 'tau')
+# status codes: >= 0 the law ran (0 nric, 1 QP solved, 2 QP failed -> NRIC fallback); < 0 the input was
+# rejected and the safe damping torque sent (all vectors NaN except tau).
+NRIC_STATUS = {'none': 0, 'solved': 1, 'fallback': 2, 'rejected:size': -1, 'rejected:nan': -2,
+               'rejected:stale': -3, 'rejected:compute': -4}
+
+
+def nric_columns(n):
+    """Column names of a telemetry row for n joints (the dim[1] label, comma-joined)."""
+    return list(NRIC_SCALARS) + [f'{v}[{i}]' for v in NRIC_VECTORS for i in range(n)]
+
+
+def nric_rows(msg):
+    """(rows x columns array, {name: column slice}) of one P/controller/nric message; the column
+    names come from the message's own layout, so a reader needs nothing but the message."""
+    import numpy as np
+    dims = msg.layout.dim
+    if len(dims) != 2:
+        raise ValueError(f'P/controller/nric: expected a 2-D layout, got {len(dims)} dims')
+    rows, cols = int(dims[0].size), int(dims[1].size)
+    names = dims[1].label.split(',')
+    if len(names) != cols:
+        raise ValueError(f'P/controller/nric: {cols} columns but {len(names)} names')
+    data = np.asarray(msg.data, dtype=float)[msg.layout.data_offset:msg.layout.data_offset + rows * cols]
+    arr = data.reshape(rows, cols)
+    index = {}
+    for j, name in enumerate(names):
+        base = name.split('[')[0]
+        lo, hi = index.get(base, (j, j))
+        index[base] = (lo, j + 1)
+    return arr, {k: slice(lo, hi) for k, (lo, hi) in index.items()}

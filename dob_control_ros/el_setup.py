@@ -26,7 +26,16 @@ def model_params(prefix='model.', role='model'):
               1e-4, 100.0, length=2),
         Param(prefix + 'kinematic_link_lengths', [0.0, 0.0], f'{role}: two-link lengths of the kinematics '
               '(0, 0 = the dynamic model\'s)', 'm', 0.0, 100.0, length=2),
-        Param(prefix + 'urdf_path', '', f'{role}: URDF file (type urdf)'),
+        Param(prefix + 'urdf_path', '', f'{role}: URDF file (type urdf; a relative path is looked up in the '
+              'installed package share first, then the working directory)'),
+        Param(prefix + 'armature', [0.0], f'{role}: reflected motor inertia per joint (type urdf; pinocchio '
+              'Model.armature)', 'kg m^2', 0.0, 1e4),
+        Param(prefix + 'mass_scale', [1.0], f'{role}: link mass factor per body (type urdf; the true robot\'s '
+              'deviation from the CAD values)', '', 1e-3, 1e3),
+        Param(prefix + 'inertia_scale', [1.0], f'{role}: rotational inertia factor per body (type urdf)', '',
+              1e-3, 1e3),
+        Param(prefix + 'com_offset', [0.0], f'{role}: CoM shift per body, x y z in the link frame (type urdf; '
+              '1 value = all, or 3 per body)', 'm', -1.0, 1.0),
         Param(prefix + 'gravity', 9.81, f'{role}: gravitational acceleration', 'm/s^2', 0.0, 100.0),
     ]
 
@@ -43,14 +52,18 @@ PLANT_PARAMS = model_params('model.', 'true robot') + [
           "max_step_s per step, so a host stall pauses the robot instead of running it open loop; stamps carry "
           "simulated time (mapped to start at the wall clock), consumers judge staleness by arrival",
           choices=('wall', 'sim')),
+    Param('lockstep', False, 'with clock: sim, step only once the controller has answered the last published '
+          'state (its command carries that state\'s stamp; C-NRIC does), as a lockstep simulator does: a late '
+          'controller slows the simulated robot down instead of leaving it on an old command; after cmd_timeout_s '
+          'without an answer the plant steps on with the safe torque'),
     Param('initial_position', [0.0], 'q(0) per joint (1 value = every joint)', 'rad', -100.0, 100.0),
     Param('initial_velocity', [0.0], 'q\'(0) per joint', 'rad/s', -1e3, 1e3),
     Param('torque_limit', [math.inf], 'actuator torque limit per joint (inf = none)', 'N m', 1e-9, math.inf),
     Param('cmd_timeout_s', 0.05, 'a command older than this is not applied (safe torque); 0 = off', 's',
           0.0, 10.0),
     Param('truth_publish_every', 1, 'publish P/sim_truth every N steps (1 = every step; the teleoperation '
-          'controllers read their acceleration from it, the CTC does not): each message costs ~0.3 ms of CPU '
-          'here, publisher plus subscribers', '', 1, 100000),
+          'controllers read their acceleration from it, the CTC does not; 0 = not published): each message costs '
+          '~0.3 ms of CPU here, publisher plus subscribers', '', 0, 100000),
     Param('brake_until_first_command', True, 'hold the initial state (brakes on) until the first valid command '
           'arrives, as a robot does before its controller takes over; later command loss: safe torque'),
     Param('safe_damping', [0.0], 'D of the safe torque -D q\' applied without a valid command', 'N m s/rad',
@@ -73,6 +86,22 @@ PLANT_PARAMS = model_params('model.', 'true robot') + [
     Param('external_wrench.enabled', False, 'subscribe to P/external_wrench (force on the tip, two-link only)'),
     Param('external_wrench.timeout_s', 0.05, 'an external force older than this is dropped (0 = off)', 's',
           0.0, 10.0),
+    Param('contact.enabled', False, 'a compliant half-space obstacle (models/contact.py) touching a point on the '
+          'robot (type urdf); the plant publishes the force on P/contact_wrench'),
+    Param('contact.name', 'obstacle', 'what the obstacle is (obstacle, egg): logged and in the wrench frame_id'),
+    Param('contact.frame', 'tool0', 'URDF frame carrying the contact point'),
+    Param('contact.offset', [0.0, 0.0, 0.0], 'contact point in that frame', 'm', -10.0, 10.0, length=3),
+    Param('contact.plane_point', [0.0, 0.0, 0.0], 'a point on the obstacle surface (world frame)', 'm',
+          -100.0, 100.0, length=3),
+    Param('contact.plane_normal', [0.0, 0.0, 1.0], 'surface normal out of the obstacle (world frame)', '',
+          -1.0, 1.0, length=3),
+    Param('contact.stiffness', 5000.0, 'spring constant of the surface', 'N/m', 1e-6, 1e9),
+    Param('contact.damping', 0.0, 'damper of the surface (pushes only)', 'N s/m', 0.0, 1e7),
+    Param('contact.break_force', math.inf, 'the object breaks (and stops pushing) above this normal force: the '
+          'egg\'s crushing force (inf = unbreakable)', 'N', 1e-9, math.inf),
+    Param('contact.idle_publish_every', 200, 'P/contact_wrench is published every step in contact and on the step '
+          'it ends; out of contact every N steps (a message costs ~0.17 ms of CPU per subscriber here)', '', 1,
+          1000000),
 ]
 
 # Parameters of nodes/ctc_controller.py (nominal model, gains, observer, reference).
@@ -107,6 +136,47 @@ CTC_PARAMS = model_params('model.', 'nominal model') + [
           's', 1e-3, 100.0),
     Param('observer.bound', [math.inf], 'estimate clamp per joint (reported when active)', 'N m', 1e-12, math.inf),
     Param('reference.offsets', [0.0], 'q_r = offset + sum amplitude sin(frequency t + phase), per joint', 'rad',
+          -100.0, 100.0),
+    Param('reference.amplitudes', [0.0], 'per joint', 'rad', -100.0, 100.0),
+    Param('reference.frequencies', [0.0], 'per joint', 'rad/s', 0.0, 1e4),
+    Param('reference.phases', [0.0], 'per joint', 'rad', -100.0, 100.0),
+]
+
+
+# Parameters of nodes/cnric_controller.py (seed 001; nominal "CAD" model, gains, mode, bounds, reference).
+CNRIC_PARAMS = model_params('model.', 'nominal model') + [
+    Param('topic_prefix', '/arm', 'prefix of the robot\'s topics'),
+    Param('control_period', 0.0005, 'control period (seed 001: 2 kHz); the nominal robot advances by the state '
+          'samples\' stamp interval, clipped to [1, max_catch_up_periods] periods', 's', 1e-5, 1.0),
+    Param('telemetry_batch', 20, 'ticks per P/controller/nric message (every tick is one row; 20 at 2 kHz = '
+          '100 messages/s)', '', 1, 10000),
+    Param('max_catch_up_periods', 4, 'longest interval (in periods) the nominal robot is advanced over at once',
+          '', 1, 1000),
+    Param('mode', 'enr_bounds', "'nric' (no QP), 'enr_bounds' (eqs. 14, 18-22), 'torque_limit' (eqs. 23-27)",
+          choices=('nric', 'enr_bounds', 'torque_limit')),
+    Param('gains.k_tau_a', [132.0], '(L + I/gamma^2) per joint (seed 001: 132 I)', 'N m s/rad', 1e-9, 1e9),
+    Param('gains.l_p', [14.0, 14.0, 8.0, 8.0, 8.0, 8.0], 'L_p per joint (seed 001: diag(14, 14, 8, 8, 8, 8))', '1/s',
+          1e-9, 1e9),
+    Param('gains.k_v', [7.0, 7.0, 5.0, 5.0, 4.0, 4.0], 'k_v per joint (seed 001)', '1/s', 1e-9, 1e9),
+    Param('gains.k_p', [20.0, 20.0, 14.0, 14.0, 11.0, 11.0], 'k_p per joint (seed 001)', '1/s^2', 1e-9, 1e9),
+    Param('bounds.e_nr_upper', [0.005], 'upper bound of e_nr (Experiment 1: 0.005 rad)', 'rad', -10.0, 10.0),
+    Param('bounds.e_nr_lower', [-0.005], 'lower bound of e_nr', 'rad', -10.0, 10.0),
+    Param('bounds.tau_a_upper', [18.0, 18.0, 8.0, 8.0, 2.0, 2.0], 'upper bound of tau_a (Experiment 2; the seed '
+          'gives 5 values, joint 6 repeats joint 5)', 'N m', -1e6, 1e6),
+    Param('bounds.tau_a_lower', [-18.0, -18.0, -8.0, -8.0, -2.0, -2.0], 'lower bound of tau_a', 'N m', -1e6, 1e6),
+    Param('bounds.phi_upper', [0.2, 0.2, 0.2, 0.2, 0.4, 0.4], 'upper bound of (1 - lambda) phi_n (Experiment 2)',
+          'rad/s^2', -1e6, 1e6),
+    Param('bounds.phi_lower', [-0.2, -0.2, -0.2, -0.2, -0.4, -0.4], 'lower bound of (1 - lambda) phi_n',
+          'rad/s^2', -1e6, 1e6),
+    Param('lambda_cost', 1e-3, 'c of the |lambda|^2 term (24)', '', 1e-12, 1e12),
+    Param('qp.eps_abs', 1e-9, 'ProxSuite absolute tolerance', '', 1e-14, 1.0),
+    Param('qp.max_iter', 1000, 'ProxSuite iteration limit (a QP that hits it falls back to NRIC)', '', 1, 100000),
+    Param('torque_limit', [150.0, 150.0, 150.0, 28.0, 28.0, 28.0], 'actuator torque limit per joint, enforced '
+          'after the law', 'N m', 1e-9, math.inf),
+    Param('safe_damping', [5.0], 'D of the safe command -D q\' on a bad or stale state', 'N m s/rad', 0.0, 1e4),
+    Param('state_timeout_s', 0.25, 'a state older than this (by arrival) is stale: safe damping torque', 's',
+          1e-5, 10.0),
+    Param('reference.offsets', [0.0], 'q_d = offset + sum amplitude sin(frequency t + phase), per joint', 'rad',
           -100.0, 100.0),
     Param('reference.amplitudes', [0.0], 'per joint', 'rad', -100.0, 100.0),
     Param('reference.frequencies', [0.0], 'per joint', 'rad/s', 0.0, 1e4),
@@ -157,14 +227,55 @@ def make_model(p, prefix='model.', tip_mass=0.0, tip_gravity=True):
             path = p[prefix + 'urdf_path']
             if not path:
                 raise ValueError(f"{prefix}urdf_path is empty but {prefix}type is 'urdf'")
-            from dob_control_ros.models.pinocchio_model import PinocchioModel
-            try:
-                return PinocchioModel.from_urdf_file(path, gravity=[0.0, 0.0, -p[prefix + 'gravity']])
-            except (ValueError, OSError) as exc:
-                raise ParameterError(f"parameter '{prefix}urdf_path' = {path!r}: {exc}") from None
+            return _urdf_model(p, prefix, path)
+    except ParameterError:
+        raise
     except (ValueError, OSError) as exc:
         raise ParameterError(f"parameter '{prefix}type' = {kind!r}: {exc}") from None
     raise ParameterError(f"parameter '{prefix}type' = {kind!r} is not one of {MODEL_TYPES}")
+
+
+def resolve_urdf(path):
+    """A URDF path as given, or relative to the installed package share (share/dob_control_ros/...)."""
+    import os
+    if os.path.isabs(path) or os.path.isfile(path):
+        return path
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        cand = os.path.join(get_package_share_directory('dob_control_ros'), path)
+        if os.path.isfile(cand):
+            return cand
+    except Exception:       # no ament index (plain checkout): fall through to the repo copy
+        pass
+    repo = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), path)
+    return repo if os.path.isfile(repo) else path
+
+
+def _urdf_model(p, prefix, path):
+    import pinocchio as pin
+    from dob_control_ros.models.pinocchio_model import PinocchioModel, perturbed_inertias
+    full = resolve_urdf(path)
+    try:
+        base = PinocchioModel.from_urdf_file(full, gravity=[0.0, 0.0, -p[prefix + 'gravity']])
+    except (ValueError, OSError) as exc:
+        raise ParameterError(f"parameter '{prefix}urdf_path' = {path!r}: {exc}") from None
+    n = base.dof
+    arm = per_joint(p, prefix + 'armature', n)
+    ms = per_joint(p, prefix + 'mass_scale', n, 1.0, positive=True)
+    js = per_joint(p, prefix + 'inertia_scale', n, 1.0, positive=True)
+    co = list(p[prefix + 'com_offset'])
+    if len(co) == 1:
+        co = co * (3 * n)
+    if len(co) != 3 * n:
+        raise ParameterError(f"parameter '{prefix}com_offset' has {len(co)} values; give 1 or 3 per body "
+                             f"({3 * n} for {n} joints)")
+    if np.any(arm < 0.0):
+        raise ParameterError(f"parameter '{prefix}armature' = {list(arm)} must be >= 0")
+    model = base.model
+    if np.any(ms != 1.0) or np.any(js != 1.0) or np.any(np.asarray(co) != 0.0):
+        model = perturbed_inertias(model, ms, js, np.asarray(co, dtype=float))
+    assert isinstance(model, pin.Model)
+    return PinocchioModel(model, gravity=[0.0, 0.0, -p[prefix + 'gravity']], armature=arm)
 
 
 def per_joint(p, name, n, default=0.0, positive=False, allow_inf=False):
@@ -241,6 +352,47 @@ def observer_from_params(p, model, ref):
 
 
 MAX_SUBSTEPS = 10
+
+
+def cnric_from_params(p, model):
+    """ConstrainedNric from the node's parameters (shared with the offline replay)."""
+    n = model.dof
+    from dob_control_ros.controllers.cnric import ConstrainedNric
+    try:
+        return ConstrainedNric(
+            model, dt=p['control_period'], mode=p['mode'], k_tau_a=per_joint(p, 'gains.k_tau_a', n),
+            lp=per_joint(p, 'gains.l_p', n), kv=per_joint(p, 'gains.k_v', n), kp=per_joint(p, 'gains.k_p', n),
+            enr_bound=per_joint(p, 'bounds.e_nr_upper', n), enr_lower=per_joint(p, 'bounds.e_nr_lower', n),
+            tau_a_bound=per_joint(p, 'bounds.tau_a_upper', n), tau_a_lower=per_joint(p, 'bounds.tau_a_lower', n),
+            phi_bound=per_joint(p, 'bounds.phi_upper', n), phi_lower=per_joint(p, 'bounds.phi_lower', n),
+            c=p['lambda_cost'], torque_limit=per_joint(p, 'torque_limit', n, math.inf, positive=True, allow_inf=True),
+            eps_abs=p['qp.eps_abs'], max_iter=p['qp.max_iter'])
+    except ParameterError:
+        raise
+    except ValueError as exc:
+        text = str(exc)
+        name = next((param for key, param in _CNRIC_ERROR_PARAMS if key in text), "gains.*' / 'bounds.*")
+        raise ParameterError(f"parameter '{name}': {text}") from None
+
+
+# Which parameter a ConstrainedNric error is about (its messages name the quantity, not the parameter).
+_CNRIC_ERROR_PARAMS = (('e_nr', 'bounds.e_nr_lower/upper'), ('tau_a', 'bounds.tau_a_lower/upper'),
+                       ('phi_n', 'bounds.phi_lower/upper'), ('L_p', 'gains.l_p'), ('k_v', 'gains.k_v'),
+                       ('k_p', 'gains.k_p'), ('gamma^2', 'gains.k_tau_a'), ('lambda cost', 'lambda_cost'),
+                       ('torque_limit', 'torque_limit'), ('dt', 'control_period'))
+
+
+def reference_from_params(p, n):
+    return SinusoidReference(*(per_joint(p, k, n) for k in ('reference.offsets', 'reference.amplitudes',
+                                                             'reference.frequencies', 'reference.phases')))
+
+
+def cnric_interval(p, prev_stamp_ns, stamp_ns):
+    """The interval the nominal robot advances over: the stamp difference, in [1, max_catch_up] periods."""
+    period = p['control_period']
+    if prev_stamp_ns is None:
+        return period
+    return min(max((stamp_ns - prev_stamp_ns) * 1e-9, period), p['max_catch_up_periods'] * period)
 
 
 def nu2_bound(p, model, ref, samples=400):

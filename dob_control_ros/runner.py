@@ -41,6 +41,8 @@ NODE_MODULES = {
     'wmr_plant': 'sim_nodes.wmr_plant',
     'drmpc_controller': 'dob_control_ros.nodes.drmpc_controller',
     'phantom_plant': 'sim_nodes.el_plant',
+    'arm_plant': 'sim_nodes.el_plant',
+    'arm_controller': 'dob_control_ros.nodes.cnric_controller',
     'phantom_controller': 'dob_control_ros.nodes.ctc_controller',
     'master_plant': 'sim_nodes.el_plant',
     'slave_plant': 'sim_nodes.el_plant',
@@ -93,14 +95,24 @@ def load_scenario(name):
     runner = scen.get(RUNNER_SECTION, {}).get('ros__parameters')
     if runner is None:
         raise SystemExit(f'{path}: missing {RUNNER_SECTION}: ros__parameters: section')
-    base_name = runner.get('base')
-    params = {}
-    if base_name:
-        with open(path.parent / base_name) as f:
-            params = yaml.safe_load(f) or {}
-    params = deep_merge(params, scen)
+    params = deep_merge(_load_bases(path, scen), scen)
     params[RUNNER_SECTION]['ros__parameters']['scenario'] = path.stem
     return params
+
+
+def _load_bases(path, scen, depth=0):
+    """The chain of `base` files under a scenario file, merged (a base may name its own base)."""
+    base_name = scen.get(RUNNER_SECTION, {}).get('ros__parameters', {}).get('base')
+    if not base_name:
+        return {}
+    if depth > 10:
+        raise SystemExit(f'{path}: more than 10 nested base files (a cycle?)')
+    base_path = path.parent / base_name
+    with open(base_path) as f:
+        base = yaml.safe_load(f) or {}
+    merged = deep_merge(_load_bases(base_path, base, depth + 1), base)
+    merged.get(RUNNER_SECTION, {}).get('ros__parameters', {}).pop('compare', None)   # a base's comparisons are its own
+    return merged
 
 
 def list_scenarios():
@@ -109,7 +121,9 @@ def list_scenarios():
         with open(p) as f:
             d = yaml.safe_load(f) or {}
         r = d.get(RUNNER_SECTION, {}).get('ros__parameters', {})
-        if 'base' in r:  # a scenario names its base; the base files themselves are not runs
+        # A scenario names its base; the base files themselves are not runs, nor are intermediate bases
+        # (abstract: true), which hold what several scenarios share.
+        if 'base' in r and not r.get('abstract', False):
             out.append((p.stem, r.get('description', '')))
     return out
 
@@ -322,7 +336,9 @@ def run_scenario(name, duration=None, bags_dir=None, plots=True, domain_id=None,
         for topic, cnt in p.last_json().get('published', {}).items():
             published[topic] = published.get(topic, 0) + cnt
     recorded = recorder.last_json().get('recorded', {}) if recorder else {}
-    dropped = {t: published[t] - recorded.get(t, 0) for t in published if published[t] > recorded.get(t, 0)}
+    # Only the recorded topics can be dropped (a scenario may leave a high-rate topic out of the bag).
+    dropped = {t: published[t] - recorded.get(t, 0) for t in published
+               if published[t] > recorded.get(t, 0) and (t in topics or topics == DEFAULT_RECORD_TOPICS)}
 
     # What only the runner knows goes to runner_metrics.json, which run_checks merges, so a later
     # `offline_check <run_dir>` gives the same verdict as this run.
@@ -374,6 +390,11 @@ def print_summary(report, run_dir):
     key = [('tracking RMS [m]', 'tracking_rms_m', 1.0), ('d-estimation RMS / amplitude', 'estimation_rms_ratio', 1.0),
            ('solve p50 [ms]', 'solve_time_p50_s', 1e3), ('solve p99 [ms]', 'solve_time_p99_s', 1e3),
            ('control rate [Hz]', 'control_rate_hz', 1.0), ('fallbacks', 'fallback_total', 1)]
+    if 'mode' in m and 'e_nr_max_abs' in m:      # the C-NRIC arm (seed 001)
+        key = [('peak contact force [N]', 'contact_force_peak_n', 1.0), ('peak |tau_a| [N m]', 'tau_a_peak', 1.0),
+               ('max |e_nr| [rad]', 'e_nr_max_abs', 1.0), ('worst RMS q_r - q_d [rad]', 'tracking_rms_worst_joint', 1.0),
+               ('solve p99 [us]', 'solve_time_p99_s', 1e6), ('control rate [Hz]', 'control_rate_hz', 1.0),
+               ('on time', 'control_on_time_fraction', 1.0)]
     print('\n' + ' | '.join(f'{label} {fmt(m[k] * scale) if isinstance(m.get(k), (int, float)) else "-"}'
                             for label, k, scale in key))
     print(f"\n{'PASSED' if report['passed'] else 'FAILED'}: {report.get('scenario')}")
@@ -404,6 +425,7 @@ def run_suite(names=None, duration=None, bags_dir=None, plots=True):
         reports[name] = run_scenario(name, duration=duration, bags_dir=bags_dir, plots=plots)
     comparisons = compare_reports(reports)
     rows = []
+    from dob_control_ros.bag.arm_checks import arm_table
     from dob_control_ros.bag.el_checks import _system, phantom_tables, teleop_table
     for name, rep in reports.items():
         if _system(rep) != 'wmr':
@@ -415,7 +437,7 @@ def run_suite(names=None, duration=None, bags_dir=None, plots=True):
         row['improvement_vs_baseline'] = comparisons.get(name, {}).get('value')
         rows.append(row)
     md = suite_markdown(rows, comparisons) if rows else ''
-    md += '\n'.join(t for t in (phantom_tables(reports), teleop_table(reports)) if t)
+    md += '\n'.join(t for t in (phantom_tables(reports), teleop_table(reports), arm_table(reports)) if t)
     md += '\n' + comparisons_markdown(comparisons)
     out = (Path(bags_dir) if bags_dir else repo_bags_dir()) / f'suite_{datetime.datetime.now():%Y%m%d_%H%M%S}'
     out.mkdir(parents=True, exist_ok=True)

@@ -13,6 +13,12 @@ cycle, as a robot's servo loop (or a ros2_control hardware interface) does: a co
 the first plant tick after it arrives. A non-finite, wrong-sized or stale command is not applied: the
 plant applies the safe torque -D q' (zero torque plus damping) instead and counts it. The reported
 effort is the torque applied over the interval ending at the stamp.
+
+Contact (seed 001's obstacle and egg; URDF models): with contact.enabled a compliant half-space
+(models/contact.py) pushes on a point of a link, adding J_p^T f to the right-hand side inside every RK4
+stage; the force on the robot (world frame, at the contact point) is published on P/contact_wrench
+after each step. A breakable object (contact.break_force) breaks after the step in which its normal force
+exceeded the crushing force, and pushes no more.
 """
 import math
 
@@ -22,11 +28,12 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from dob_control_ros import el_interface as iface
+from dob_control_ros.models.contact import PlaneContact
 from dob_control_ros.models.el import PhantomOmniModel
 from dob_control_ros.models.friction import StribeckFriction
 from dob_control_ros.nodes.common import (DobNode, LoopStats, ParameterError, command_health, declare_parameters,
                                           latched_depth, latest_only_qos, monotonic_s, ns_to_stamp, reliable_qos,
-                                          run_node)
+                                          run_node, stamp_to_ns)
 from dob_control_ros.el_setup import PLANT_PARAMS, make_model, per_joint
 
 class ElPlant(DobNode):
@@ -64,6 +71,19 @@ class ElPlant(DobNode):
         self.use_wrench = p['external_wrench.enabled']
         if self.use_wrench and not hasattr(self.model, 'jacobian'):
             raise ParameterError("parameter 'external_wrench.enabled' needs a model with a tip Jacobian (two_link)")
+        self.contact = None
+        if p['contact.enabled']:
+            if not hasattr(self.model, 'add_point_frame'):
+                raise ParameterError("parameter 'contact.enabled' needs model.type 'urdf' (a link point to touch)")
+            try:
+                self.contact_frame = self.model.add_point_frame('contact_point', p['contact.frame'],
+                                                                p['contact.offset'])
+                self.contact = PlaneContact(p['contact.plane_point'], p['contact.plane_normal'],
+                                            p['contact.stiffness'], p['contact.damping'], p['contact.break_force'])
+            except ValueError as exc:
+                raise ParameterError(f"parameter 'contact.*': {exc}") from None
+        self.contact_force = np.zeros(3)
+        self.contact_was_on = False
         self.pay_sensed = p['payload.beyond_sensor'] and pay > 0.0
         self.pay_mass = pay
         self.names = list(self.model.joint_names)
@@ -80,6 +100,15 @@ class ElPlant(DobNode):
         self.latched_tau = None          # None: the safe damping torque
         self.latched_f_ext = np.zeros(2)
         self.braked = p['brake_until_first_command']
+        self.lockstep = p['lockstep']
+        if self.lockstep and p['clock'] != 'sim':
+            raise ParameterError("parameter 'lockstep' needs clock: sim (the simulated time waits for the controller)")
+        self.lockstep_pending = False      # a tick is waiting for the answer to prev_pub_ns
+        self.lockstep_wait_ns = None
+        self.lockstep_waits = 0
+        self.cmd_history = {}              # lockstep: answered state stamp -> (torque, arrival ns)
+        self.last_pub_ns = None
+        self.prev_pub_ns = None
         self.steps = 0
         self.h_max = p['step_period'] / p['integration_substeps']
         self.stats = LoopStats(p['step_period'])
@@ -87,12 +116,19 @@ class ElPlant(DobNode):
         pre = p['topic_prefix']
         qos = reliable_qos(latched_depth(p['step_period']), latched_history=True)
         self.pub_js = self.create_counted_publisher(JointState, iface.topic(pre, iface.JOINT_STATES), qos)
-        self.pub_truth = self.create_counted_publisher(JointTrajectory, iface.topic(pre, iface.SIM_TRUTH), qos)
+        self.pub_truth = None
+        if p['truth_publish_every'] > 0:
+            self.pub_truth = self.create_counted_publisher(JointTrajectory, iface.topic(pre, iface.SIM_TRUTH), qos)
         self.pub_wrench = None
         if self.use_wrench:
             self.pub_wrench = self.create_counted_publisher(WrenchStamped, iface.topic(pre, iface.SENSED_WRENCH), qos)
             self.create_subscription(WrenchStamped, iface.topic(pre, iface.EXTERNAL_WRENCH), self.on_wrench,
                                      latest_only_qos())
+        self.pub_contact = None
+        if self.contact is not None:
+            self.pub_contact = self.create_counted_publisher(WrenchStamped, iface.topic(pre, iface.CONTACT_WRENCH), qos)
+            self.contact_msg = WrenchStamped()
+            self.contact_msg.header.frame_id = 'world'
         self.create_subscription(JointState, iface.topic(pre, iface.JOINT_COMMANDS), self.on_cmd, latest_only_qos())
         # Preallocated messages: only the numbers change per tick.
         self.js = JointState(name=self.names)
@@ -128,6 +164,13 @@ class ElPlant(DobNode):
         self.cmd = tau
         self.cmd_stamp_ns = now   # staleness from arrival: the plant's own clock
         self.cmd_state = 'ok'
+        if self.lockstep:
+            answers = stamp_to_ns(msg.header.stamp)
+            self.cmd_history[answers] = (tau, now)
+            if len(self.cmd_history) > 8:
+                self.cmd_history.pop(next(iter(self.cmd_history)))
+            if self.lockstep_pending and answers >= self.prev_pub_ns:
+                self.step()       # the tick held back for this answer
 
     def _reject(self, why, text):
         self.rejected[why] += 1
@@ -178,14 +221,32 @@ class ElPlant(DobNode):
         rhs = tau + self.disturbance_torque(t, q, qd)
         if self.use_wrench:
             rhs = rhs + self.model.jacobian(q).T @ f_ext
+        if self.contact is not None:
+            pt, vel, jac = self.model.point_state(self.contact_frame, q, qd)
+            f = self.contact.force(pt, vel)
+            if f.any():
+                rhs = rhs + jac.T @ f
         return self.model.forward_dynamics(q, qd, rhs)
+
+    def update_contact(self):
+        """After a step: the contact force at the new state, and whether a fragile object broke."""
+        pt, vel, _ = self.model.point_state(self.contact_frame, self.q, self.qd)
+        self.contact_force = self.contact.force(pt, vel)
+        if self.contact.update_broken(pt, vel):
+            self.get_logger().warn(f"{self.p['contact.name']} broken: normal force "
+                                   f"{np.linalg.norm(self.contact_force):.1f} N > {self.contact.break_force:g} N")
+            self.contact_force = np.zeros(3)
 
     def advance_to(self, now_ns):
         dt_total = (now_ns - self.last_ns) * 1e-9
         if dt_total <= 0.0:
             return
         dt_total = min(dt_total, self.p['max_step_s'])
+        if self.lockstep:
+            dt_total = self.p['step_period']     # one step of simulated time per answered tick
         if self.braked:
+            if self.contact is not None:
+                self.update_contact()          # held still, but touching: report the force
             self.last_ns = now_ns
             self.sim_ns = now_ns if self.p['clock'] == 'wall' else self.sim_ns + int(round(dt_total * 1e9))
             return
@@ -211,6 +272,8 @@ class ElPlant(DobNode):
             self.torque_integral += h * tau_s
             t += h
         self.q, self.qd = q, qd
+        if self.contact is not None:
+            self.update_contact()
         self.last_tau = tau_s
         self.time_integral += dt_total
         self.last_ns = now_ns
@@ -219,6 +282,8 @@ class ElPlant(DobNode):
     def step(self):
         start = monotonic_s()
         now_ns = self.now_ns()
+        if self.lockstep and not self.braked and not self._latch_answer(now_ns):
+            return                # wait: the tick runs when the answer arrives (on_cmd) or on time-out
         self.stats.tick_start(now_ns * 1e-9)
         self.advance_to(now_ns)
         if self.time_integral > 0.0:
@@ -226,28 +291,78 @@ class ElPlant(DobNode):
         self.torque_integral = np.zeros(self.n)
         self.time_integral = 0.0
         self.publish_state(self.sim_ns)
-        # Latch the inputs for the next interval (the servo cycle reads its command here).
-        self.latched_tau = self.command_torque(now_ns, self.qd)
+        # Latch the inputs for the next interval (the servo cycle reads its command here; in lockstep the
+        # next tick latches the answer it waits for).
+        if not self.lockstep or self.braked:
+            self.latched_tau = self.command_torque(now_ns, self.qd)
         self.latched_f_ext = self.external_force(now_ns)
         if self.braked and self.latched_tau is not None:
             self.braked = False
             self.get_logger().info('first command: brakes released')
         self.stats.tick_end(monotonic_s() - start)
 
+    def _latch_answer(self, now_ns):
+        """Lockstep: the interval about to be integrated uses the controller's answer to the state published
+        one tick before the last one (a fixed one-period delay, as without lockstep, so the controller has a
+        full period to answer while the plant integrates). Not there yet: wait (False). After cmd_timeout_s
+        without it: step on with the safe torque."""
+        want = self.prev_pub_ns
+        hit = None if want is None else self.cmd_history.get(want)
+        if hit is None and want is not None:
+            # A newer answer (the one for `want` was overtaken in the depth-1 queue) will do.
+            newer = [k for k in self.cmd_history if k >= want]
+            hit = self.cmd_history[min(newer)] if newer else None
+        if hit is not None or want is None:
+            if hit is not None:
+                self.cmd, self.cmd_stamp_ns = hit
+                self.latched_tau = self.command_torque(now_ns, self.qd)
+            self.lockstep_pending = False
+            self.lockstep_wait_ns = None
+            return True
+        if self.lockstep_wait_ns is None:
+            self.lockstep_wait_ns = now_ns
+            self.lockstep_waits += 1
+        timeout = self.p['cmd_timeout_s']
+        if timeout > 0.0 and (now_ns - self.lockstep_wait_ns) * 1e-9 > timeout:
+            # No answer: the safe torque, whatever else arrived (a command answering an older state is
+            # not an answer).
+            if self.latched_tau is not None or self.cmd_state != 'stale':
+                self.rejected['stale'] += 1
+                self.cmd_state = 'stale'
+                self.get_logger().warn(f'lockstep: no answer within {timeout} s: safe damping torque',
+                                       throttle_duration_sec=1.0)
+            self.latched_tau = None
+            self.lockstep_pending = False
+            self.lockstep_wait_ns = None
+            return True
+        self.lockstep_pending = True
+        return False
+
     def publish_state(self, now_ns):
         stamp = ns_to_stamp(now_ns)
+        self.prev_pub_ns, self.last_pub_ns = self.last_pub_ns, now_ns
         t = (now_ns - self.t0_ns) * 1e-9
         q, qd = [float(v) for v in self.q], [float(v) for v in self.qd]
         f_ext = self.latched_f_ext
-        qdd = np.zeros(self.n) if self.braked else self.acceleration(t, self.q, self.qd, self.last_tau, f_ext)
+        need_qdd = (self.pub_truth is not None and (self.steps % self.p['truth_publish_every'] == 0)) or \
+            (self.pub_wrench is not None and self.pay_sensed)
+        qdd = np.zeros(self.n) if self.braked or not need_qdd else self.acceleration(t, self.q, self.qd,
+                                                                                      self.last_tau, f_ext)
         effort = [float(v) for v in self.applied_mean]
         js = self.js
         js.header.stamp = stamp
         js.position, js.velocity, js.effort = q, qd, effort
         self.pub_js(js)
         self.steps += 1
-        if (self.steps - 1) % self.p['truth_publish_every'] == 0:
+        if self.pub_truth is not None and (self.steps - 1) % self.p['truth_publish_every'] == 0:
             self.publish_truth(stamp, t, qdd)
+        if self.pub_contact is not None and (self.contact_force.any() or self.contact_was_on
+                                             or (self.steps - 1) % self.p['contact.idle_publish_every'] == 0):
+            self.contact_was_on = bool(self.contact_force.any())
+            c = self.contact_msg
+            c.header.stamp = stamp
+            c.wrench.force.x, c.wrench.force.y, c.wrench.force.z = (float(v) for v in self.contact_force)
+            self.pub_contact(c)
         if self.pub_wrench is not None:
             sensed = f_ext.copy()
             if self.pay_sensed:
@@ -267,7 +382,10 @@ class ElPlant(DobNode):
         self.pub_truth(self.truth)
 
     def health(self):
-        return command_health(self.stats, self.rejected, self.cmd_state)
+        level, message, values = command_health(self.stats, self.rejected, self.cmd_state)
+        if self.lockstep:
+            values['lockstep_waits'] = self.lockstep_waits
+        return level, message, values
 
 
 def main(args=None):

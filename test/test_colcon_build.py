@@ -22,7 +22,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PKG = 'dob_control_ros'
 PY_PACKAGES = ('dob_control_ros', 'sim_nodes')  # the Python packages this ROS package ships
-COPIED = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'dob_control_ros', 'sim_nodes', 'config')
+COPIED = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'dob_control_ros', 'sim_nodes', 'config', 'urdf')
 
 
 def _venv_bin():

@@ -217,7 +217,11 @@ def compute(system, run_dir, params, msgs):
     if system == 'teleop':
         metrics, series = compute_teleop(run_dir, params, msgs, cfg)
         return metrics, series, el_plots.make_teleop_plots
-    raise ValueError(f"unknown scenario_runner.system {system!r} (wmr, el_ctc, teleop)")
+    if system == 'arm_cnric':
+        from dob_control_ros.bag.arm_checks import compute_arm
+        metrics, series = compute_arm(run_dir, params, msgs, cfg)
+        return metrics, series, el_plots.make_arm_plots if series else None
+    raise ValueError(f"unknown scenario_runner.system {system!r} (wmr, el_ctc, teleop, arm_cnric)")
 
 
 # --------------------------------------------------------------------------- teleoperation

@@ -1,0 +1,230 @@
+"""C-NRIC controller node (seed 001): the nominal robot, CTC and robust input of
+controllers/cnric.py on any URDF arm, mode by parameter: nric, enr_bounds (eqs. 14, 18-22), torque_limit
+(eqs. 23-27).
+
+State-triggered at the plant's rate (2 kHz): each new P/joint_states sample runs one step and
+publishes P/joint_commands (effort = torque, stamp = the stamp of the state sample it answers, which a
+lockstep plant waits for). Every tick's telemetry
+(q_n, q_d, tau_c, tau_a, e_nr, lambda*, phi_n, G^T mu*, solve time, QP status, the command) is one row
+of P/controller/nric, published every telemetry_batch ticks (el_interface; a partial batch is flushed
+at shutdown). A watchdog at state_timeout_s / 2 runs a tick when states stop coming (it finds the state
+stale).
+
+Safety:
+  * a state that is non-finite, wrong-sized or older (by arrival) than state_timeout_s: the safe torque
+    -D q' (clamped), diagnostic ERROR, and the nominal robot restarts from the real one at the next good
+    sample (q_n = q_r, q_n' = q_r'), so a gap never shows up as a large e_nr and a torque step;
+  * a failed or infeasible QP: the NRIC law for that tick (controllers/cnric.py), counted;
+  * the actuator limit is enforced after the law (counted);
+  * bad parameters (non-positive gains, lower > upper bounds, sizes that do not match the URDF): exit 2.
+"""
+import array
+import math
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from dob_control_ros import el_interface as iface
+from dob_control_ros.controllers.ctc import damping_torque
+from dob_control_ros.el_setup import (CNRIC_PARAMS, cnric_from_params, cnric_interval, make_model, per_joint,
+                                      reference_from_params)
+from dob_control_ros.nodes.common import (DobNode, LoopStats, ParameterError, declare_parameters, latched_depth,
+                                          latest_only_qos, monotonic_s, ns_to_stamp, observer_controller_health,
+                                          reliable_qos, run_node, stamp_to_ns)
+
+
+class CnricController(DobNode):
+    events_executor = True   # 2 kHz: see nodes/common.make_executor
+
+    def __init__(self):
+        super().__init__('cnric_controller')
+        p = self.p = declare_parameters(self, CNRIC_PARAMS)
+        if p['model.type'] != 'urdf':
+            self.get_logger().warn(f"C-NRIC on model.type {p['model.type']!r}; the seed's arm is a URDF")
+        self.model = make_model(p)
+        n = self.n = self.model.dof
+        self.ctl = cnric_from_params(p, self.model)
+        self.ref = reference_from_params(p, n)
+        self.damping = per_joint(p, 'safe_damping', n)
+        self.names = list(self.model.joint_names)
+        self.latest = None
+        self.latest_arrival_ns = None
+        self.prev_stamp_ns = None      # stamp of the last good sample; None: restart the nominal robot
+        self.t_ref0 = None
+        self.input_state = 'waiting'
+        self.rejected = {'nan': 0, 'size': 0, 'stale': 0}
+        self.qp_active_ticks = 0
+        self.nominal_restarts = 0
+        self.stats = LoopStats(p['control_period'])
+        self.solve_ring = np.full(4096, np.nan)     # last QP solve times, for /diagnostics
+        self.solve_i = 0
+
+        pre = p['topic_prefix']
+        qos = reliable_qos(latched_depth(p['control_period']), latched_history=True)
+        self.pub_cmd = self.create_counted_publisher(JointState, iface.topic(pre, iface.JOINT_COMMANDS), qos)
+        self.pub_state = self.create_counted_publisher(Float64MultiArray, iface.topic(pre, iface.NRIC_STATE),
+                                                       reliable_qos(latched_depth(p['control_period'] * p['telemetry_batch']),
+                                                                    latched_history=True))
+        self.create_subscription(JointState, iface.topic(pre, iface.JOINT_STATES), self.on_state, latest_only_qos())
+        self.cmd_msg = JointState(name=self.names)
+        cols = iface.nric_columns(n)
+        self.batch = np.full((p['telemetry_batch'], len(cols)), np.nan)
+        self.rows = 0
+        self.col = {name: i for i, name in enumerate(iface.NRIC_SCALARS)}
+        self.vec = {name: slice(len(iface.NRIC_SCALARS) + k * n, len(iface.NRIC_SCALARS) + (k + 1) * n)
+                    for k, name in enumerate(iface.NRIC_VECTORS)}
+        self.dims = [MultiArrayDimension(label='tick', size=0, stride=0),
+                     MultiArrayDimension(label=','.join(cols), size=len(cols), stride=len(cols))]
+        self.state_msg = Float64MultiArray()
+        self.last_tick_ns = None
+        self.active = False
+        self.get_logger().info(f"C-NRIC up: mode {p['mode']}, {n} joints, {1.0 / p['control_period']:g} Hz, "
+                               f"QP {'none' if self.ctl.qp is None else f'ProxSuite dense, {self.ctl.nx} variables'}")
+
+    activation_wait_s = 10.0
+
+    def all_publishers_matched(self):
+        """Start once the telemetry has a reader (the recorder): commands go out only in answer to states,
+        so the plant, started after us, is subscribed before the first one."""
+        return all(pub.get_subscription_count() > 0 for pub in self._publishers_for_ack
+                   if pub.topic_name.endswith(iface.NRIC_STATE))
+
+    def activate(self):
+        self.active = True
+        self.timer = self.create_timer(0.5 * self.p['state_timeout_s'], self.watchdog)
+
+    def on_state(self, msg):
+        self.latest = msg
+        self.latest_arrival_ns = self.now_ns()
+        if self.active:
+            self.tick()
+
+    def watchdog(self):
+        if self.last_tick_ns is not None and (self.now_ns() - self.last_tick_ns) * 1e-9 > self.p['state_timeout_s']:
+            self.tick()
+
+    def _check(self, msg, now_ns):
+        if len(msg.position) != self.n or len(msg.velocity) != self.n:
+            return 'size', None, None
+        q = np.asarray(msg.position, dtype=float)
+        qd = np.asarray(msg.velocity, dtype=float)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+            return 'nan', None, qd
+        if (now_ns - self.latest_arrival_ns) * 1e-9 > self.p['state_timeout_s']:
+            return 'stale', q, qd
+        return None, q, qd
+
+    def _reject(self, why, qd):
+        self.rejected[why] = self.rejected.get(why, 0) + 1
+        if self.input_state != why:
+            self.get_logger().error(f'joint state rejected ({why}): safe damping torque', throttle_duration_sec=1.0)
+        self.input_state = why
+        self.prev_stamp_ns = None           # restart the nominal robot from the next good sample
+        vel = qd if qd is not None and qd.shape == (self.n,) and np.all(np.isfinite(qd)) else np.zeros(self.n)
+        return damping_torque(vel, self.damping, self.ctl.torque_limit)
+
+    def tick(self):
+        start = monotonic_s()
+        now_ns = self.now_ns()
+        self.last_tick_ns = now_ns
+        self.stats.tick_start(now_ns * 1e-9)
+        msg = self.latest
+        if msg is None:
+            self.stats.tick_end(monotonic_s() - start)
+            return
+        why, q, qd = self._check(msg, now_ns)
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        row = self.batch[self.rows]
+        row.fill(math.nan)
+        col, vec = self.col, self.vec
+        if q is not None and q.shape == (self.n,):
+            row[vec['q_r']] = q
+        if qd is not None and qd.shape == (self.n,):
+            row[vec['qd_r']] = qd
+        if why is None:
+            if self.t_ref0 is None:
+                self.t_ref0 = stamp_ns
+            if self.prev_stamp_ns is None:
+                self.ctl.reset(q, qd)
+                self.nominal_restarts += 1
+            dt = cnric_interval(self.p, self.prev_stamp_ns, stamp_ns)
+            q_d, qd_d, qdd_d = self.ref((stamp_ns - self.t_ref0) * 1e-9)
+            row[vec['q_n']], row[vec['qd_n']] = self.ctl.q_n, self.ctl.qd_n
+            try:
+                out = self.ctl.step(q, qd, q_d, qd_d, qdd_d, dt=dt)
+                if not np.all(np.isfinite(out.tau)):
+                    raise FloatingPointError(f'non-finite torque {out.tau}')
+            except (np.linalg.LinAlgError, FloatingPointError, ValueError) as exc:
+                self.get_logger().error(f'control law failed ({exc}): safe damping torque', throttle_duration_sec=1.0)
+                why = 'compute'
+            else:
+                self.input_state = 'ok'
+                self.prev_stamp_ns = stamp_ns
+                tau = out.tau
+                self.qp_active_ticks += int(bool(np.any(out.gtmu != 0.0)))
+                if self.ctl.qp is not None:
+                    self.solve_ring[self.solve_i] = out.solve_time
+                    self.solve_i = (self.solve_i + 1) % self.solve_ring.size
+                row[col['status']] = iface.NRIC_STATUS['fallback' if out.fallback else out.status]
+                row[col['solve_time']] = out.solve_time
+                row[col['dt']] = dt
+                for name, v in (('qdd', out.qdd), ('tau_c', out.tau_c), ('q_d', q_d), ('qd_d', qd_d),
+                                ('qdd_d', qdd_d), ('tau_a', out.tau_a), ('e_nr', out.e_nr), ('lambda', out.lam),
+                                ('phi_n', out.phi_n), ('gtmu', out.gtmu)):
+                    row[vec[name]] = v
+        if why is not None:
+            tau = self._reject(why, qd)
+            row[vec['q_n']] = row[vec['qd_n']] = math.nan
+            row[col['status']] = iface.NRIC_STATUS[f'rejected:{why}']
+        row[col['state_sec']], row[col['state_nanosec']] = divmod(stamp_ns, 1_000_000_000)
+        row[col['tick_sec']], row[col['tick_nanosec']] = divmod(now_ns, 1_000_000_000)
+        row[col['age']] = (now_ns - self.latest_arrival_ns) * 1e-9
+        row[vec['tau']] = tau
+        # The command's stamp is the state it answers (a lockstep plant waits for it); our tick time is in
+        # the telemetry row.
+        self.cmd_msg.header.stamp = msg.header.stamp
+        self.cmd_msg.effort = tau.tolist()
+        self.pub_cmd(self.cmd_msg)
+        self.rows += 1
+        if self.rows == self.batch.shape[0]:
+            self.publish_telemetry()
+        self.stats.tick_end(monotonic_s() - start)
+
+    def publish_telemetry(self):
+        if self.rows == 0:
+            return
+        self.dims[0].size = self.rows
+        self.dims[0].stride = self.rows * self.batch.shape[1]
+        self.state_msg.layout.dim = self.dims
+        data = array.array('d')
+        data.frombytes(self.batch[:self.rows].tobytes())
+        self.state_msg.data = data
+        self.pub_state(self.state_msg)
+        self.rows = 0
+
+    def on_shutdown(self):
+        self.publish_telemetry()          # the last partial batch: nothing is lost at a clean stop
+        return super().on_shutdown()
+
+    def health(self):
+        ctl = self.ctl
+        solve = self.solve_ring[np.isfinite(self.solve_ring)]
+        extra = {'mode': self.p['mode'], 'qp_solves': ctl.solve_count, 'qp_fallbacks': ctl.fallback_count,
+                 'qp_active_ticks': self.qp_active_ticks, 'torque_clamped_ticks': ctl.clamp_count,
+                 'nominal_restarts': self.nominal_restarts,
+                 'solve_p99_us': float(np.percentile(solve, 99) * 1e6) if solve.size else 0.0}
+        level, message, values = observer_controller_health(self.stats, self.rejected, self.input_state, False,
+                                                            'joint state', extra)
+        if level == DiagnosticStatus.OK and ctl.fallback_count:
+            level, message = DiagnosticStatus.WARN, f'{ctl.fallback_count} QP failures fell back to the NRIC law'
+        return level, message, values
+
+
+def main(args=None):
+    run_node(CnricController, args)
+
+
+if __name__ == '__main__':
+    main()
