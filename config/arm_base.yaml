@@ -45,6 +45,7 @@ arm_plant:
     integration_substeps: 1          # RK4 at 0.5 ms: the egg contact (1e5 N/m on ~5 kg) is ~140 rad/s, h w = 0.07
     clock: sim                       # simulated time, in lockstep with the controller: a host stall or a late
     lockstep: true                   # controller pauses the robot instead of leaving it on an old command (README)
+    activation_subscribers: 2        # start once the controller and the recorder read joint_states
     max_step_s: 0.0005
     initial_position: [0.0]          # set per scenario: = q_d(0)
     initial_velocity: [0.0]

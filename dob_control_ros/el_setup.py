@@ -52,6 +52,8 @@ PLANT_PARAMS = model_params('model.', 'true robot') + [
           "max_step_s per step, so a host stall pauses the robot instead of running it open loop; stamps carry "
           "simulated time (mapped to start at the wall clock), consumers judge staleness by arrival",
           choices=('wall', 'sim')),
+    Param('activation_subscribers', 1, 'start stepping once P/joint_states has this many readers (the controller '
+          'and the recorder: 2)', '', 1, 100),
     Param('lockstep', False, 'with clock: sim, step only once the controller has answered the last published '
           'state (its command carries that state\'s stamp; C-NRIC does), as a lockstep simulator does: a late '
           'controller slows the simulated robot down instead of leaving it on an old command; after cmd_timeout_s '

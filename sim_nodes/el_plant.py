@@ -140,6 +140,14 @@ class ElPlant(DobNode):
 
     activation_wait_s = 10.0
 
+    def all_publishers_matched(self):
+        """Every publisher has a reader, joint_states at least `activation_subscribers` (the controller and
+        the recorder: under load the recorder discovered the plant 3 s after the controller did, and the
+        states published meanwhile were lost to the bag)."""
+        js = iface.topic(self.p['topic_prefix'], iface.JOINT_STATES)
+        return all(pub.get_subscription_count() >= (self.p['activation_subscribers'] if pub.topic_name == js else 1)
+                   for pub in self._publishers_for_ack if pub.topic_name != iface.DIAGNOSTICS)
+
     def activate(self):
         p = self.p
         self.t0_ns = self.now_ns()
@@ -231,11 +239,10 @@ class ElPlant(DobNode):
     def update_contact(self):
         """After a step: the contact force at the new state, and whether a fragile object broke."""
         pt, vel, _ = self.model.point_state(self.contact_frame, self.q, self.qd)
-        self.contact_force = self.contact.force(pt, vel)
+        self.contact_force = self.contact.force(pt, vel)     # published: at the breaking step, the force that broke it
         if self.contact.update_broken(pt, vel):
             self.get_logger().warn(f"{self.p['contact.name']} broken: normal force "
                                    f"{np.linalg.norm(self.contact_force):.1f} N > {self.contact.break_force:g} N")
-            self.contact_force = np.zeros(3)
 
     def advance_to(self, now_ns):
         dt_total = (now_ns - self.last_ns) * 1e-9

@@ -388,7 +388,8 @@ def plant_rig(tmp_path):
 
     def start(**params):
         p = ElNode(PLANT, probe.context.get_domain_id(), PLANT_NAME,
-                   params={'initial_position': [float(v) for v in Q_D], **params}, params_files=(BASE,), log_dir=tmp_path)
+                   params={'initial_position': [float(v) for v in Q_D], 'activation_subscribers': 1, **params},
+                   params_files=(BASE,), log_dir=tmp_path)
         procs.append(p)
         return p
     yield probe, pub, start
@@ -542,12 +543,12 @@ def test_plant_contact_force_and_breaking(plant_rig):
         p, _, _ = model.point_state(fid, q, qd)
         delta = -float(n @ (p - plane_point))
         assert np.linalg.norm(f) == pytest.approx(k * delta, rel=1e-9, abs=1e-9)
-        assert np.linalg.norm(f) <= f_break
-    assert np.linalg.norm(force(nz[-1])) > np.linalg.norm(f0)                 # pushed in deeper
+    assert all(np.linalg.norm(force(m)) <= f_break for m in nz[:-1])
+    assert np.linalg.norm(force(nz[-1])) > f_break        # the breaking step reports the force that broke it
     t_last = stamp_to_ns(nz[-1].header.stamp)
     after = [m for m in cw if stamp_to_ns(m.header.stamp) > t_last]
     assert after and all(not np.any(force(m)) for m in after)
-    # The breaking step: still inside the surface, by more than break_force / k.
+    # After the breaking step: still inside the surface, by more than break_force / k, but no force.
     q, qd = js[stamp_to_ns(after[0].header.stamp)]
     assert -float(n @ (model.point_state(fid, q, qd)[0] - plane_point)) > f_break / k
     assert 'egg broken: normal force' in plant.output()
