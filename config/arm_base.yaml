@@ -19,10 +19,12 @@ scenario_runner:
       max_node_failures: 0
       max_input_rejections: 0
       max_qp_fallbacks: 0
+      max_plant_command_rejections: 0     # the plant applied the controller's commands throughout (no safe torque)
+      max_applied_unmatched_fraction: 0.01   # plant effort = the commanded torque (brake phase excluded)
       max_replay_max_abs_diff: 1.0e-6     # the offline re-run reproduces the controller: exactly (0) without a QP;
                                           # ProxSuite objects given identical problems can differ by ~3e-9
-      # 2 kHz loop. The issue's target is >= 99 % of ticks on time; this 2-core VM sustains 900-1500 Hz
-      # with 60-90 % on time (README: a Python + DDS ping-pong costs ~0.6 ms per tick here). In lockstep a slow
+      # 2 kHz loop. The issue's target is >= 99 % of ticks on time; this 2-core VM sustains 1200-1480 Hz
+      # with 87-93 % on time (README: a Python + DDS ping-pong costs ~0.6 ms per tick here). In lockstep a slow
       # loop slows the simulated robot, not the physics; these floors catch a loop that has broken down.
       min_control_rate_hz: 600.0
       min_control_on_time_fraction: 0.4   # ticks <= 2 periods after the previous one
@@ -42,7 +44,7 @@ arm_plant:
       com_offset: [0.005]
       armature: [0.63, 0.63, 0.315, 0.105, 0.105, 0.105]
     step_period: 0.0005              # 2 kHz, as the paper's control rate
-    integration_substeps: 1          # RK4 at 0.5 ms: the egg contact (1e5 N/m on ~5 kg) is ~140 rad/s, h w = 0.07
+    integration_substeps: 1          # RK4 at 0.5 ms: the stiffest contact (the 20 kN/m wall on ~5 kg) is ~60 rad/s, h w = 0.03
     clock: sim                       # simulated time, in lockstep with the controller: a host stall or a late
     lockstep: true                   # controller pauses the robot instead of leaving it on an old command (README)
     activation_subscribers: 2        # start once the controller and the recorder read joint_states
@@ -53,7 +55,8 @@ arm_plant:
     cmd_timeout_s: 0.25              # this VM stalls every process 10-150 ms about twice a second (README)
     truth_publish_every: 0           # no sim_truth: the C-NRIC checks do not use it
     safe_damping: [5.0]
-    friction:                        # joint friction (Coulomb + viscous), unknown to the controller
+    friction:                        # joint friction (Coulomb + viscous; static = Coulomb: no Stribeck dip), unknown
+                                     # to the controller
       coulomb: [0.4, 0.4, 0.3, 0.1, 0.1, 0.1]
       static: [0.4, 0.4, 0.3, 0.1, 0.1, 0.1]
       viscous: [0.5, 0.5, 0.3, 0.1, 0.1, 0.1]
@@ -71,6 +74,7 @@ arm_controller:
       armature: [0.6, 0.6, 0.3, 0.1, 0.1, 0.1]   # kg m^2: harmonic-drive motor inertia, needed at the paper's
                                                  # gains (K dt / M_66 < 2 at 2 kHz; benchmarks/bench_cnric.py)
     control_period: 0.0005
+    state_queue_depth: 2             # answer every state: the lockstep plant waits for each answer
     mode: enr_bounds
     gains:                           # seed 001, Sec. V
       k_tau_a: [132.0]

@@ -11,8 +11,8 @@ arm_plant:
       name: wall
       frame: tool0
       offset: [0.0, 0.0, 0.05]       # a 5 cm finger on the flange
-      plane_point: [0.0, -0.18, 0.0] # wall y = -0.18 m (reached at q1 ~ 0.15 rad); the sweep reaches 0.2 rad,
-      plane_normal: [0.0, 1.0, 0.0]  # 2 cm behind the surface
+      plane_point: [0.0, -0.18, 0.0] # wall y = -0.18 m (reached at q1 ~ 0.15 rad); the sweep's end (0.2 rad) is
+      plane_normal: [0.0, 1.0, 0.0]  # 2.7 cm behind the surface
       stiffness: 20000.0             # N/m: a padded rigid obstacle
       damping: 100.0
 arm_controller:

@@ -18,7 +18,10 @@ Per robot, with prefix P (``/phantom``, ``/master``, ``/slave``). Few topics per
     P/joint_commands        sensor_msgs/JointState   controller -> plant: effort = torque command; stamp = the
                                                      controller's clock at the tick (CTC, teleoperation: its rate
                                                      and jitter) or, from C-NRIC, the stamp of the joint_states
-                                                     sample it answers (a lockstep plant waits for that answer)
+                                                     sample it answers (a lockstep plant waits for that answer;
+                                                     in simulated time with clock: sim; a watchdog tick repeats
+                                                     the last stamp). name = the joint names, which the C-NRIC
+                                                     controller and the plant check when given
     P/external_wrench       geometry_msgs/WrenchStamped  operator/environment -> plant: force on the tip (base
                                                      frame, force.x/y)
     P/sensed_wrench         geometry_msgs/WrenchStamped  plant: the tip force sensor, force acting on the robot
@@ -38,9 +41,10 @@ Controller outputs:
                                                      batches (telemetry_batch ticks per message, 100 Hz at 2 kHz:
                                                      one message costs ~0.17 ms of CPU per subscriber here, so
                                                      one per tick would not fit). layout.dim[0] = ('tick', rows),
-                                                     dim[1] = (NRIC_FIELDS joined by ',', columns): each row is one
-                                                     tick, its columns named there (vectors as name[i]); see
-                                                     NRIC_COLUMNS / nric_rows() below
+                                                     dim[1] = (the column names joined by ',', columns): each row
+                                                     is one tick, its columns named there (vectors as name[i]);
+                                                     see nric_columns() / nric_rows() below. No header: the rows
+                                                     carry their stamps. Plot it after nric_rows(), not directly
     P/controller/estimate   geometry_msgs/WrenchStamped  teleoperation: the Cartesian NDOB estimate f_d_hat;
                                                      stamp = the state sample it refers to
     P/channel               trajectory_msgs/MultiDOFJointTrajectory  teleoperation: the side's end-effector x, x',
@@ -84,20 +88,26 @@ def topic(prefix, name):
 
 # C-NRIC telemetry row (P/controller/nric). Scalars first, then per-joint vectors of n values each.
 #   state_sec, state_nanosec   stamp of the joint_states sample used (the plant's clock)
-#   tick_sec, tick_nanosec     our clock at the tick (the loop's rate and jitter; = joint_commands' stamp)
+#   tick_sec, tick_nanosec     the controller's clock at the tick (the loop's rate and jitter)
 #   status                     NRIC_STATUS code of the tick
 #   solve_time                 QP solve time [s] (0 without a QP)
-#   age                        how long the sample had waited here when used [s]
-#   dt                         interval the nominal robot advanced over [s]
+#   age                        time since the sample arrived when used [s] (0 on a state-triggered tick; the
+#                              watchdog's ticks show how stale the last state was)
+#   dt                         the step's horizon [s]: the gap to the previous sample used (one period at
+#                              2 kHz), the interval the law predicts over and the nominal robot advances
+#   catch_up                   how far the nominal robot was moved before the law [s]: the gap minus the
+#                              previous horizon (a missed sample: one period)
 #   vectors: q_r, qd_r (the joint_states sample used, as received), q_n, qd_n (nominal robot at the tick), qdd (integrated q_n''), tau_c (9)/(23), q_d, qd_d,
 #            qdd_d, tau_a (2), e_nr, lambda, phi_n, gtmu (G^T mu*, N m), tau (the command sent, clamped)
-NRIC_SCALARS = ('state_sec', 'state_nanosec', 'tick_sec', 'tick_nanosec', 'status', 'solve_time', 'age', 'dt')
+NRIC_SCALARS = ('state_sec', 'state_nanosec', 'tick_sec', 'tick_nanosec', 'status', 'solve_time', 'age', 'dt',
+                'catch_up')
 NRIC_VECTORS = ('q_r', 'qd_r', 'q_n', 'qd_n', 'qdd', 'tau_c', 'q_d', 'qd_d', 'qdd_d', 'tau_a', 'e_nr', 'lambda',
                 'phi_n', 'gtmu', 'tau')
-# status codes: >= 0 the law ran (0 nric, 1 QP solved, 2 QP failed -> NRIC fallback); < 0 the input was
-# rejected and the safe damping torque sent (all vectors NaN except tau).
+# status codes: >= 0 the law ran (0 nric, 1 QP solved, 2 QP failed -> NRIC fallback; the reason is in the
+# log); < 0 the input was rejected and the safe damping torque sent (vectors NaN except tau and whatever of
+# q_r, qd_r was usable).
 NRIC_STATUS = {'none': 0, 'solved': 1, 'fallback': 2, 'rejected:size': -1, 'rejected:nan': -2,
-               'rejected:stale': -3, 'rejected:compute': -4}
+               'rejected:stale': -3, 'rejected:compute': -4, 'rejected:names': -5}
 
 
 def nric_columns(n):

@@ -90,7 +90,7 @@ PLANT_PARAMS = model_params('model.', 'true robot') + [
           0.0, 10.0),
     Param('contact.enabled', False, 'a compliant half-space obstacle (models/contact.py) touching a point on the '
           'robot (type urdf); the plant publishes the force on P/contact_wrench'),
-    Param('contact.name', 'obstacle', 'what the obstacle is (obstacle, egg): logged and in the wrench frame_id'),
+    Param('contact.name', 'obstacle', 'what the obstacle is (wall, egg): in the log (the wrench\'s frame_id is \'world\')'),
     Param('contact.frame', 'tool0', 'URDF frame carrying the contact point'),
     Param('contact.offset', [0.0, 0.0, 0.0], 'contact point in that frame', 'm', -10.0, 10.0, length=3),
     Param('contact.plane_point', [0.0, 0.0, 0.0], 'a point on the obstacle surface (world frame)', 'm',
@@ -148,10 +148,13 @@ CTC_PARAMS = model_params('model.', 'nominal model') + [
 # Parameters of nodes/cnric_controller.py (seed 001; nominal "CAD" model, gains, mode, bounds, reference).
 CNRIC_PARAMS = model_params('model.', 'nominal model') + [
     Param('topic_prefix', '/arm', 'prefix of the robot\'s topics'),
-    Param('control_period', 0.0005, 'control period (seed 001: 2 kHz); the nominal robot advances by the state '
-          'samples\' stamp interval, clipped to [1, max_catch_up_periods] periods', 's', 1e-5, 1.0),
+    Param('control_period', 0.0005, 'control period (seed 001: 2 kHz); after a missed state sample the nominal '
+          'robot first catches up by the stamp gap minus one period (the gap clipped to max_catch_up_periods)', 's',
+          1e-5, 1.0),
     Param('telemetry_batch', 20, 'ticks per P/controller/nric message (every tick is one row; 20 at 2 kHz = '
           '100 messages/s)', '', 1, 10000),
+    Param('state_queue_depth', 1, 'joint_states queue: 1 = act on the newest sample only; 2 with a lockstep plant, '
+          'which waits for an answer to every state', '', 1, 100),
     Param('max_catch_up_periods', 4, 'longest interval (in periods) the nominal robot is advanced over at once',
           '', 1, 1000),
     Param('mode', 'enr_bounds', "'nric' (no QP), 'enr_bounds' (eqs. 14, 18-22), 'torque_limit' (eqs. 23-27)",
@@ -390,11 +393,23 @@ def reference_from_params(p, n):
 
 
 def cnric_interval(p, prev_stamp_ns, stamp_ns):
-    """The interval the nominal robot advances over: the stamp difference, in [1, max_catch_up] periods."""
+    """The gap since the previous state sample used, clipped to [1, max_catch_up_periods] periods (1 after a
+    restart)."""
     period = p['control_period']
     if prev_stamp_ns is None:
         return period
     return min(max((stamp_ns - prev_stamp_ns) * 1e-9, period), p['max_catch_up_periods'] * period)
+
+
+def cnric_timing(p, prev_stamp_ns, stamp_ns, horizon_prev):
+    """(catch_up, horizon) of a C-NRIC tick. The last step advanced the nominal robot by horizon_prev; the
+    real gap is g, so the nominal robot is first moved by g - horizon_prev (either sign) to this sample's
+    time, and the law then looks g ahead (the next sample is expected after the same gap: one period at
+    2 kHz; a slower state stream keeps its own rate). After a restart: (0, one period)."""
+    g = cnric_interval(p, prev_stamp_ns, stamp_ns)
+    if prev_stamp_ns is None or horizon_prev is None:
+        return 0.0, g
+    return g - horizon_prev, g
 
 
 def nu2_bound(p, model, ref, samples=400):

@@ -90,7 +90,7 @@ class ElPlant(DobNode):
         self.cmd = np.zeros(n)
         self.cmd_stamp_ns = None
         self.cmd_state = 'waiting'
-        self.rejected = {'nan': 0, 'size': 0, 'stale': 0}
+        self.rejected = {'nan': 0, 'size': 0, 'stale': 0, 'names': 0}
         self.f_ext = np.zeros(2)
         self.f_ext_ns = None
         self.torque_integral = np.zeros(n)
@@ -129,7 +129,10 @@ class ElPlant(DobNode):
             self.pub_contact = self.create_counted_publisher(WrenchStamped, iface.topic(pre, iface.CONTACT_WRENCH), qos)
             self.contact_msg = WrenchStamped()
             self.contact_msg.header.frame_id = 'world'
-        self.create_subscription(JointState, iface.topic(pre, iface.JOINT_COMMANDS), self.on_cmd, latest_only_qos())
+        # In lockstep the plant picks the answer by stamp, so it must not lose one in a depth-1 queue (a
+        # lost answer meant using the next, newer one: zero delay for that step, 5-7 % of steps measured).
+        self.create_subscription(JointState, iface.topic(pre, iface.JOINT_COMMANDS), self.on_cmd,
+                                 reliable_qos(8) if self.lockstep else latest_only_qos())
         # Preallocated messages: only the numbers change per tick.
         self.js = JointState(name=self.names)
         self.truth = JointTrajectory(joint_names=self.names)
@@ -164,6 +167,9 @@ class ElPlant(DobNode):
         tau = msg.effort
         if len(tau) != self.n:
             self._reject('size', f'command with {len(tau)} efforts for {self.n} joints rejected')
+            return
+        if msg.name and list(msg.name) != self.names:
+            self._reject('names', f'command for joints {list(msg.name)} rejected (this robot: {self.names})')
             return
         tau = np.asarray(tau, dtype=float)
         if not np.all(np.isfinite(tau)):

@@ -9,7 +9,7 @@ import pytest
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from dob_control_ros import el_interface as iface
-from dob_control_ros.el_setup import CNRIC_PARAMS, PLANT_PARAMS, cnric_interval, make_model
+from dob_control_ros.el_setup import CNRIC_PARAMS, PLANT_PARAMS, cnric_interval, cnric_timing, make_model
 from dob_control_ros.models.contact import PlaneContact
 from dob_control_ros.models.pinocchio_model import PinocchioModel, perturbed_inertias
 from dob_control_ros.params import ParameterError
@@ -168,3 +168,34 @@ def test_nominal_interval_is_clipped_to_catch_up_range():
     assert cnric_interval(p, 0, int(0.2 * T * 1e9)) == T                     # never shorter than a period
     assert cnric_interval(p, 0, int(2 * T * 1e9)) == pytest.approx(2 * T)    # one missed sample: catch up
     assert cnric_interval(p, 0, int(100 * T * 1e9)) == pytest.approx(p['max_catch_up_periods'] * T)
+
+
+def test_contact_pushes_the_robot_out_of_the_obstacle():
+    """The sign of J^T f: the acceleration the contact force causes moves the touching point out along the
+    normal (n . J M^-1 J^T f > 0), at any configuration."""
+    m = PinocchioModel.from_urdf_file(URDF, armature=ARMATURE)
+    fid = m.add_point_frame('finger', 'tool0', [0.0, 0.0, 0.05])
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        q = Q0 + 0.3 * rng.standard_normal(6)
+        p, _, jac = m.point_state(fid, q, np.zeros(6))
+        normal = rng.standard_normal(3)
+        normal /= np.linalg.norm(normal)
+        wall = PlaneContact(p + 0.01 * normal, normal, stiffness=2000.0)   # the point is 1 cm inside
+        f = wall.force(p, np.zeros(3))
+        assert f @ normal == pytest.approx(20.0)
+        qdd = m.forward_dynamics(q, np.zeros(6), m.gravity(q) + jac.T @ f)  # gravity held, contact added
+        assert float(normal @ (jac @ qdd)) > 0.0
+
+
+def test_nominal_timing_catches_up_a_missed_sample_and_keeps_a_slow_rate():
+    p = _params(CNRIC_PARAMS)
+    T = p['control_period']
+    ns = lambda t: int(round(t * 1e9))
+    assert cnric_timing(p, None, 5, None) == (0.0, T)                     # restart
+    assert cnric_timing(p, 0, ns(T), T) == pytest.approx((0.0, T))        # steady 2 kHz: no catch-up
+    c, h = cnric_timing(p, 0, ns(2 * T), T)                               # one missed sample
+    assert c == pytest.approx(T) and h == pytest.approx(2 * T)
+    c, h = cnric_timing(p, 0, ns(T), 2 * T)                               # back to 2 kHz: move back T
+    assert c == pytest.approx(-T) and h == pytest.approx(T)
+    assert cnric_timing(p, 0, ns(4 * T), 4 * T) == pytest.approx((0.0, 4 * T))   # a slow stream: its own rate

@@ -132,7 +132,8 @@ def ctl_rig(tmp_path):
 
     def start(**params):
         p = ElNode(CNRIC, probe.context.get_domain_id(), CTL_NAME,
-                   params={'reference.offsets': [float(v) for v in Q_D], 'reference.amplitudes': [0.0], **params},
+                   params={'reference.offsets': [float(v) for v in Q_D], 'reference.amplitudes': [0.0],
+                           'state_queue_depth': 1, **params},     # the newest state only (arm_base: 2, lockstep)
                    params_files=(BASE,), log_dir=tmp_path)
         procs.append(p)
         return p
@@ -615,3 +616,45 @@ def test_plant_lockstep_timeout_ignores_commands_that_answer_old_states(plant_ri
     for prev, e in timed_out:
         assert not np.allclose(e[2], x, rtol=0, atol=1e-9), 'the old command was applied'
         assert np.allclose(e[2], -5.0 * prev[1], rtol=0, atol=1e-9), (e[2], -5.0 * prev[1])
+
+
+def test_cnric_failed_qp_falls_back_to_nric_with_warn(ctl_rig):
+    """A QP that ProxSuite does not solve (here: one iteration allowed, and a state 0.05 rad off the nominal
+    robot, ten times the e_nr bound, so the box is active): the NRIC law for that tick, status 'fallback',
+    a finite command, diagnostics WARN naming the QP failures; the node keeps running."""
+    probe, pub, state, sent, start = ctl_rig
+    proc = start(**{'qp.max_iter': 1, 'telemetry_batch': 5})
+    off = Q_D.copy()
+    off[0] += 0.05
+
+    def moved():
+        return state(off, np.zeros(6))
+    assert ping(probe, pub, lambda: state(Q_D, np.zeros(6))) is not None, proc.output()   # restart at Q_D
+    assert feed_until(probe, lambda: len(probe.received[NRIC]) >= 4, 20.0, moved, pub), proc.output()
+    rows, ix = _rows(probe)
+    st = _status(rows, ix)
+    assert np.any(st == iface.NRIC_STATUS['fallback']), st
+    fb = rows[st == iface.NRIC_STATUS['fallback']]
+    assert np.all(np.isfinite(fb[:, ix['tau']]))
+    assert np.all(fb[:, ix['gtmu']] == 0.0) and np.all(fb[:, ix['lambda']] == 0.0)     # NRIC: mu* = 0
+    assert feed_until(probe, lambda: any(lvl == DiagnosticStatus.WARN and 'QP failures' in msg
+                                         for lvl, msg, _ in statuses(probe, CTL_NAME)), 5.0, moved, pub), \
+        list(statuses(probe, CTL_NAME))
+    assert proc.alive()
+    assert _sigint_and_drain(probe, proc) == 0, proc.output()
+
+
+def test_cnric_rejects_states_in_another_joint_order(ctl_rig):
+    """A joint_states message whose names are not the URDF's order is refused (safe torque), not used
+    scrambled."""
+    probe, pub, state, sent, start = ctl_rig
+    proc = start(telemetry_batch=5, **{'safe_damping': [2.0]})
+    qd = np.array([0.1, -0.2, 0.3, -0.4, 0.5, -0.6])
+
+    def swapped():
+        return state(Q_D, qd, names=list(reversed(NAMES)))
+    assert feed_until(probe, lambda: len(probe.received[NRIC]) >= 2, 20.0, swapped, pub), proc.output()
+    rows, ix = _rows(probe)
+    assert np.all(_status(rows, ix) == iface.NRIC_STATUS['rejected:names'])
+    assert np.allclose(probe.received[CMD][0].effort, np.zeros(6))   # no usable velocity: zero torque
+    assert _sigint_and_drain(probe, proc) == 0, proc.output()

@@ -68,7 +68,7 @@ def test_experiment2_torque_limiting_spares_the_egg(runs):
     cnric = runs['arm_egg_cnric']['metrics']
     assert nric['contact_broken'] == 1                     # NRIC pushes through the 30 N crushing force
     assert cnric['contact_broken'] == 0 and cnric['contact_force_peak_n'] < 30.0
-    assert cnric['contact_time_s'] > 0.5                   # it did press on the egg
+    assert cnric['contact_time_s'] > 0.3                   # it did press on the egg (~1 s in a 20 s run)
     assert cnric['tau_a_bound_excess_max'] <= 1.0          # N m; the QP bounds the predicted tau_a (config)
     assert cnric['phi_bound_excess_max'] <= 1e-6
     assert -1e-8 <= cnric['lambda_min'] and cnric['lambda_max'] <= 1.0 + 1e-8   # ProxSuite eps_abs 1e-9

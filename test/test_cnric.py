@@ -606,3 +606,45 @@ def test_zz_report_solve_times():
         pytest.skip('no QP solves recorded')
     st = np.array(SOLVE_TIMES) * 1e6
     print(f'\nQP solve time: n={st.size} median {np.median(st):.1f} us, p99 {np.percentile(st, 99):.1f} us')
+
+
+def test_missed_sample_catch_up_keeps_the_robots_aligned():
+    """A controller that misses a state sample brings its nominal robot to the new sample's time
+    (advance_nominal) before the law runs: with a real robot exactly on the nominal path, e_nr then stays
+    at the discretisation level; without the catch-up it is off by ~ dt |q_n'| (reviewer's finding)."""
+    dt = 0.5e-3
+    ideal = ConstrainedNric(NOMINAL, dt=dt, mode='nric', q0=traj_free(0.0)[0])
+    path = []
+    ticks, skip = 900, 800
+    for k in range(ticks):
+        path.append((ideal.q_n.copy(), ideal.qd_n.copy()))
+        ideal.step(ideal.q_n.copy(), ideal.qd_n.copy(), *traj_free(k * dt))
+
+    def run_with_skip(catch_up):
+        ctl = ConstrainedNric(NOMINAL, dt=dt, mode='nric', q0=traj_free(0.0)[0])
+        e = {}
+        for k in range(ticks):
+            if k == skip:
+                continue                                   # this sample never arrives
+            if k == skip + 1 and catch_up:
+                ctl.advance_nominal(dt)                    # gap 2 dt - the dt already advanced
+            q_r, qd_r = path[k]
+            e[k] = np.max(np.abs(ctl.step(q_r, qd_r, *traj_free(k * dt)).e_nr))
+        return e
+
+    with_catch_up, without = run_with_skip(True), run_with_skip(False)
+    speed = np.max(np.abs(path[skip + 1][1]))
+    assert speed > 0.1                                     # the robot is moving
+    assert max(with_catch_up[k] for k in range(skip)) == 0.0
+    assert with_catch_up[skip + 1] < 0.05 * dt * speed     # O(dt^2 q''): the held-acceleration error
+    assert without[skip + 1] > 0.5 * dt * speed            # ~dt |q'| without it
+    with pytest.raises(ValueError):
+        ideal.advance_nominal(math.nan)
+
+
+def test_infinite_bounds_are_refused():
+    """An infinite bound made every QP non-finite and the controller silently ran NRIC (reviewer)."""
+    with pytest.raises(ValueError, match='finite'):
+        ConstrainedNric(NOMINAL, mode='enr_bounds', enr_bound=math.inf)
+    with pytest.raises(ValueError, match='finite'):
+        ConstrainedNric(NOMINAL, mode='torque_limit', tau_a_bound=[18.0, 18.0, 8.0, 8.0, 2.0, math.inf])

@@ -22,7 +22,7 @@ import numpy as np
 
 from dob_control_ros import el_interface as iface
 from dob_control_ros.bag.observer_replay import stamp_ns
-from dob_control_ros.el_setup import (CNRIC_PARAMS, PLANT_PARAMS, cnric_from_params, cnric_interval, make_model,
+from dob_control_ros.el_setup import (CNRIC_PARAMS, PLANT_PARAMS, cnric_from_params, cnric_timing, make_model,
                                       per_joint, reference_from_params)
 
 QP_ACTIVE_TOL = 1e-6          # N m
@@ -107,7 +107,6 @@ def compute_arm(run_dir, params, msgs, cfg):
     q_n, tau_c, q_d, tau_a, e_nr, lam, phi, gtmu = (g[:, idx[k]] for k in (
         'q_n', 'tau_c', 'q_d', 'tau_a', 'e_nr', 'lambda', 'phi_n', 'gtmu'))
     solve = g[:, idx['solve_time']].ravel()
-    age = rows[:, idx['age']].ravel()
     q_r = np.array([js[int(s)][0] for s in state_ns[keep]])
     w0 = float(cfg.get('window_start_s', 2.0))
     w = t >= w0
@@ -138,7 +137,10 @@ def compute_arm(run_dir, params, msgs, cfg):
     if mode == 'torque_limit':
         ta_lo, ta_up = per_joint(cp, 'bounds.tau_a_lower', n), per_joint(cp, 'bounds.tau_a_upper', n)
         ph_lo, ph_up = per_joint(cp, 'bounds.phi_lower', n), per_joint(cp, 'bounds.phi_upper', n)
-        m['tau_a_bound_excess_max'] = _f(max(0.0, float(np.max(np.maximum(tau_a - ta_up, ta_lo - tau_a)))))
+        ex = np.maximum(tau_a - ta_up, ta_lo - tau_a)
+        m['tau_a_bound_excess_max'] = _f(max(0.0, float(np.max(ex))))
+        # Relative to each joint's bound (2 N m on the wrist, 18 N m at the shoulder).
+        m['tau_a_bound_excess_ratio_max'] = _f(max(0.0, float(np.max(ex / np.maximum(ta_up - ta_lo, 1e-12) * 2.0))))
         scaled = (1.0 - lam) * phi
         m['phi_bound_excess_max'] = _f(max(0.0, float(np.max(np.maximum(scaled - ph_up, ph_lo - scaled)))))
         m['lambda_min'] = _f(np.min(lam))
@@ -148,8 +150,6 @@ def compute_arm(run_dir, params, msgs, cfg):
         m['solve_time_p50_s'] = _f(np.median(solve))
         m['solve_time_p99_s'] = _f(np.percentile(solve, 99))
         m['solve_time_max_s'] = _f(np.max(solve))
-    m['state_age_p50_s'] = _f(np.median(age))
-    m['state_age_p99_s'] = _f(np.percentile(age, 99))
     m['input_rejections'] = int(np.sum(status[good[0]:] < 0))     # after the first good sample
     m['input_rejections_before_first_state'] = int(good[0])
 
@@ -170,7 +170,7 @@ def compute_arm(run_dir, params, msgs, cfg):
         series_contact = (np.zeros(0), np.zeros(0))
 
     period = cp['control_period']
-    cmd_t = tick_ns * 1e-9          # = the joint_commands stamps (that topic need not be recorded)
+    cmd_t = tick_ns * 1e-9          # the controller's clock at each tick (joint_commands need not be recorded)
     m.update(timing(cmd_t, period, 'control'))
     if js_msgs:
         st = np.array(sorted(js), dtype=float) * 1e-9
@@ -189,11 +189,59 @@ def compute_arm(run_dir, params, msgs, cfg):
     for topic_name, c in counts.items():
         m['message_count_' + topic_name.lstrip('/').replace('/', '_')] = c
     m.update(replay(cp, rows, idx, state_ns, js))
+    if js_msgs:
+        m.update(applied_vs_commanded(js_msgs, rows, idx, state_ns, status))
+    m.update(plant_diagnostics(msgs, robot, int(tick_ns[-1])))
     series = {'kind': 'arm_cnric', 'names': names, 't': t, 'q_r': q_r, 'q_d': q_d, 'q_n': q_n, 'e_nr': e_nr,
               'tau_a': tau_a, 'gtmu': gtmu, 'lam': lam, 'phi': phi, 'mode': mode, 'window_start_s': w0,
               'contact_t': series_contact[0], 'contact_f': series_contact[1], 'enr_bounds': (lo, up),
               'control_periods': np.diff(np.sort(cmd_t)), 'period': period}
     return m, series
+
+
+def applied_vs_commanded(js_msgs, rows, idx, state_ns, status):
+    """What the plant applied against what the controller sent: the effort of joint_states sample j+1 is
+    the torque held over (s_j, s_j+1]; in lockstep it is the answer to sample j-1 (one period of delay), or
+    to sample j when that answer overtook the awaited one. Fractions over the samples after the first match."""
+    tau_of = {int(state_ns[i]): rows[i, idx['tau']] for i in np.flatnonzero(status >= 0)}
+    samples = sorted((stamp_ns(mm), np.array(mm.effort)) for _, mm in js_msgs)
+    kinds = []
+    for j in range(2, len(samples)):
+        eff = samples[j][1]
+        d1, d0 = tau_of.get(samples[j - 2][0]), tau_of.get(samples[j - 1][0])
+        if d1 is not None and eff.shape == d1.shape and np.max(np.abs(eff - d1)) <= 1e-9:
+            kinds.append(1)
+        elif d0 is not None and eff.shape == d0.shape and np.max(np.abs(eff - d0)) <= 1e-9:
+            kinds.append(0)
+        else:
+            kinds.append(-1)     # the brake phase, the safe torque, or a command we did not record
+    k = np.array(kinds)
+    first = np.flatnonzero(k >= 0)
+    if first.size == 0:
+        return {'applied_delay_one_fraction': None, 'applied_unmatched_fraction': None}
+    k = k[first[0]:]
+    return {'applied_delay_one_fraction': float(np.mean(k == 1)), 'applied_delay_zero_fraction': float(np.mean(k == 0)),
+            'applied_unmatched_fraction': float(np.mean(k == -1)), 'applied_compared': int(k.size)}
+
+
+def plant_diagnostics(msgs, node, until_ns):
+    """The plant's own counters from its last /diagnostics status before the controller's last tick (the
+    controller stops first): commands it refused (size, NaN), found stale or timed out waiting for in
+    lockstep (then it applied the safe torque)."""
+    last = None
+    for _, mm in msgs.get(iface.DIAGNOSTICS, []):
+        if stamp_ns(mm) > until_ns:
+            continue
+        for st in mm.status:
+            if st.name.lstrip('/').split('/')[-1] == node:
+                last = {kv.key: kv.value for kv in st.values}
+    if last is None:
+        return {'plant_command_rejections': None}
+    rej = sum(int(float(v)) for k, v in last.items() if k.startswith('rejected_'))
+    out = {'plant_command_rejections': rej}
+    if 'lockstep_waits' in last:
+        out['plant_lockstep_waits'] = int(float(last['lockstep_waits']))
+    return out
 
 
 def replay(cp, rows, idx, state_ns, js):
@@ -205,28 +253,30 @@ def replay(cp, rows, idx, state_ns, js):
         ref = reference_from_params(cp, model.dof)
     except ValueError as exc:
         return {'replay_max_abs_diff': None, 'replay_error': str(exc)}
-    prev = t_ref0 = None
+    prev = t_ref0 = horizon = None
     worst = 0.0
     compared = missing = 0
     for i in range(rows.shape[0]):
         r = rows[i]
         if r[idx['status']][0] < 0:
-            prev = None
+            prev = horizon = None
             continue
         s = int(state_ns[i])
         st = js.get(s)
         if st is None:
             missing += 1
-            prev = None       # cannot follow the controller past a state we do not have
+            prev = horizon = None   # cannot follow the controller past a state we do not have
             continue
         q, qd = st
         if t_ref0 is None:
             t_ref0 = s
         if prev is None:
             ctl.reset(q, qd)
-        dt = cnric_interval(cp, prev, s)
+        catch_up, horizon_now = cnric_timing(cp, prev, s, horizon)           # as the node does
+        ctl.advance_nominal(catch_up)
         q_d, qd_d, qdd_d = ref((s - t_ref0) * 1e-9)
-        out = ctl.step(q, qd, q_d, qd_d, qdd_d, dt=dt)
+        out = ctl.step(q, qd, q_d, qd_d, qdd_d, dt=horizon_now)
+        horizon = horizon_now
         prev = s
         diff = max(float(np.max(np.abs(out.tau_c - r[idx['tau_c']]))),
                    float(np.max(np.abs(out.tau_a - r[idx['tau_a']]))),

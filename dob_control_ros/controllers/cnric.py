@@ -130,8 +130,9 @@ def _bounds(lower, upper, n, name, must_contain_zero=True):
     for nm, v in (('lower', lo), ('upper', up)):
         if v.shape != (n,):
             raise ValueError(f'C-NRIC: {name} {nm} bound has {v.size} values, the model has {n} joints')
-        if np.any(np.isnan(v)):
-            raise ValueError(f'C-NRIC: {name} {nm} bound is NaN: {v}')
+        if not np.all(np.isfinite(v)):
+            # An infinite bound would make every QP non-finite and the controller silently run NRIC.
+            raise ValueError(f'C-NRIC: {name} {nm} bound must be finite (use a large value for "none"): {v}')
     if np.any(lo > up):
         raise ValueError(f'C-NRIC: {name} bounds have lower > upper: lower {lo}, upper {up}')
     if must_contain_zero and (np.any(lo > 0.0) or np.any(up < 0.0)):
@@ -185,6 +186,7 @@ class ConstrainedNric:
 
         self.q_n = np.zeros(n) if q0 is None else np.array(q0, dtype=float)
         self.qd_n = np.zeros(n) if qd0 is None else np.array(qd0, dtype=float)
+        self.last_qdd = np.zeros(n)              # the acceleration of the last step (advance_nominal)
         if self.q_n.shape != (n,) or self.qd_n.shape != (n,):
             raise ValueError(f'C-NRIC: q0/qd0 must have {n} values')
         self.fallback_count = 0
@@ -253,15 +255,29 @@ class ConstrainedNric:
     def reset(self, q0, qd0=None):
         self.q_n[:] = q0
         self.qd_n[:] = 0.0 if qd0 is None else qd0
+        self.last_qdd.fill(0.0)
+
+    def advance_nominal(self, h):
+        """Move the nominal robot by h seconds (h < 0: back) with the last integrated acceleration held (the
+        same semi-implicit Euler): when a state sample came later (or earlier) than the period the last step
+        advanced it by, so that q_n refers to the new sample's time before the law runs (else e_nr would be
+        off by ~ h q_n')."""
+        if not math.isfinite(h):
+            raise ValueError(f'C-NRIC: advance_nominal needs a finite h, got {h}')
+        if h == 0.0:
+            return
+        self.qd_n += h * self.last_qdd
+        self.q_n += h * self.qd_n
 
     def qp_matrices(self):
         """Copies of the last QP (H, g, C, l, u), for checks (e.g. a cold solve)."""
         return self._H.copy(), self._g.copy(), self._C.copy(), self._l.copy(), self._u.copy()
 
     def step(self, q_r, qd_r, q_d, qd_d, qdd_d, dt=None):
-        """One control period. ``dt`` (default: the constructor's) is the interval the nominal robot is
-        advanced over and the one-step prediction (19) uses: a node that missed a state sample passes the
-        real interval, so the nominal robot stays aligned in time with the real one and with q_d.
+        """One control period. ``dt`` (default: the constructor's) is the period AHEAD: the nominal robot
+        is advanced over it after the law, and the one-step prediction (19) uses it. A caller that missed
+        a state sample first brings the nominal robot to the new sample's time with ``advance_nominal``
+        (the gap minus the period it already advanced), then steps with the normal period.
 
         Every array in the returned CnricOutput is freshly allocated (none is a buffer of the
         controller), so outputs kept by the caller stay valid after the next step."""
@@ -395,6 +411,7 @@ class ConstrainedNric:
         # Nominal robot (17)/(27), semi-implicit Euler = prediction (19).
         add(qd_n, mul(qdd, dt_, t1), qd_n)
         add(q_n, mul(qd_n, dt_, t1), q_n)
+        np.copyto(self.last_qdd, qdd)                            # for advance_nominal
         if lam is None:
             lam = np.zeros(n)
         if gtmu is None:

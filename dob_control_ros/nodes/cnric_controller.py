@@ -28,7 +28,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from dob_control_ros import el_interface as iface
 from dob_control_ros.controllers.ctc import damping_torque
-from dob_control_ros.el_setup import (CNRIC_PARAMS, cnric_from_params, cnric_interval, make_model, per_joint,
+from dob_control_ros.el_setup import (CNRIC_PARAMS, cnric_from_params, cnric_timing, make_model, per_joint,
                                       reference_from_params)
 from dob_control_ros.nodes.common import (DobNode, LoopStats, ParameterError, declare_parameters, latched_depth,
                                           latest_only_qos, monotonic_s, ns_to_stamp, observer_controller_health,
@@ -43,6 +43,10 @@ class CnricController(DobNode):
         p = self.p = declare_parameters(self, CNRIC_PARAMS)
         if p['model.type'] != 'urdf':
             self.get_logger().warn(f"C-NRIC on model.type {p['model.type']!r}; the seed's arm is a URDF")
+        if any(v != 1.0 for k in ('model.mass_scale', 'model.inertia_scale') for v in p[k]) or \
+                any(v != 0.0 for v in p['model.com_offset']):
+            self.get_logger().warn('model.mass_scale / inertia_scale / com_offset change the NOMINAL model here '
+                                   '(they are meant for the plant\'s true robot)')
         self.model = make_model(p)
         n = self.n = self.model.dof
         self.ctl = cnric_from_params(p, self.model)
@@ -52,11 +56,13 @@ class CnricController(DobNode):
         self.latest = None
         self.latest_arrival_ns = None
         self.prev_stamp_ns = None      # stamp of the last good sample; None: restart the nominal robot
+        self.horizon = None            # how far the last step advanced the nominal robot
         self.t_ref0 = None
         self.input_state = 'waiting'
         self.rejected = {'nan': 0, 'size': 0, 'stale': 0}
         self.qp_active_ticks = 0
         self.nominal_restarts = 0
+        self.fallbacks_reported = 0
         self.stats = LoopStats(p['control_period'])
         self.solve_ring = np.full(4096, np.nan)     # last QP solve times, for /diagnostics
         self.solve_i = 0
@@ -67,7 +73,10 @@ class CnricController(DobNode):
         self.pub_state = self.create_counted_publisher(Float64MultiArray, iface.topic(pre, iface.NRIC_STATE),
                                                        reliable_qos(latched_depth(p['control_period'] * p['telemetry_batch']),
                                                                     latched_history=True))
-        self.create_subscription(JointState, iface.topic(pre, iface.JOINT_STATES), self.on_state, latest_only_qos())
+        # depth 1: act on the newest state; 2 with a lockstep plant, which waits for the answer to every state
+        # (a dropped state would make it apply the next answer one period early).
+        self.create_subscription(JointState, iface.topic(pre, iface.JOINT_STATES), self.on_state,
+                                 latest_only_qos() if p['state_queue_depth'] == 1 else reliable_qos(p['state_queue_depth']))
         self.cmd_msg = JointState(name=self.names)
         cols = iface.nric_columns(n)
         self.batch = np.full((p['telemetry_batch'], len(cols)), np.nan)
@@ -108,6 +117,9 @@ class CnricController(DobNode):
     def _check(self, msg, now_ns):
         if len(msg.position) != self.n or len(msg.velocity) != self.n:
             return 'size', None, None
+        if msg.name and list(msg.name) != self.names:
+            # A driver that publishes its joints in another order must not reach the law scrambled.
+            return 'names', None, None
         q = np.asarray(msg.position, dtype=float)
         qd = np.asarray(msg.velocity, dtype=float)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
@@ -149,15 +161,20 @@ class CnricController(DobNode):
             if self.prev_stamp_ns is None:
                 self.ctl.reset(q, qd)
                 self.nominal_restarts += 1
-            dt = cnric_interval(self.p, self.prev_stamp_ns, stamp_ns)
+            catch_up, dt = cnric_timing(self.p, self.prev_stamp_ns, stamp_ns, self.horizon)
             q_d, qd_d, qdd_d = self.ref((stamp_ns - self.t_ref0) * 1e-9)
-            row[vec['q_n']], row[vec['qd_n']] = self.ctl.q_n, self.ctl.qd_n
             try:
+                # A sample later than the last step's horizon (a missed one): bring the nominal robot to this
+                # sample's time first, so e_nr compares the two robots at the same instant.
+                self.ctl.advance_nominal(catch_up)
+                row[vec['q_n']], row[vec['qd_n']] = self.ctl.q_n, self.ctl.qd_n
                 out = self.ctl.step(q, qd, q_d, qd_d, qdd_d, dt=dt)
+                self.horizon = dt
                 if not np.all(np.isfinite(out.tau)):
                     raise FloatingPointError(f'non-finite torque {out.tau}')
-            except (np.linalg.LinAlgError, FloatingPointError, ValueError) as exc:
-                self.get_logger().error(f'control law failed ({exc}): safe damping torque', throttle_duration_sec=1.0)
+            except Exception as exc:  # noqa: BLE001 - whatever pinocchio/ProxSuite raise: never die in the loop
+                self.get_logger().error(f'control law failed ({type(exc).__name__}: {exc}): safe damping torque',
+                                        throttle_duration_sec=1.0)
                 why = 'compute'
             else:
                 self.input_state = 'ok'
@@ -170,6 +187,7 @@ class CnricController(DobNode):
                 row[col['status']] = iface.NRIC_STATUS['fallback' if out.fallback else out.status]
                 row[col['solve_time']] = out.solve_time
                 row[col['dt']] = dt
+                row[col['catch_up']] = catch_up
                 for name, v in (('qdd', out.qdd), ('tau_c', out.tau_c), ('q_d', q_d), ('qd_d', qd_d),
                                 ('qdd_d', qdd_d), ('tau_a', out.tau_a), ('e_nr', out.e_nr), ('lambda', out.lam),
                                 ('phi_n', out.phi_n), ('gtmu', out.gtmu)):
@@ -217,8 +235,10 @@ class CnricController(DobNode):
                  'solve_p99_us': float(np.percentile(solve, 99) * 1e6) if solve.size else 0.0}
         level, message, values = observer_controller_health(self.stats, self.rejected, self.input_state, False,
                                                             'joint state', extra)
-        if level == DiagnosticStatus.OK and ctl.fallback_count:
-            level, message = DiagnosticStatus.WARN, f'{ctl.fallback_count} QP failures fell back to the NRIC law'
+        recent = ctl.fallback_count - self.fallbacks_reported      # since the last report: WARN clears again
+        self.fallbacks_reported = ctl.fallback_count
+        if level == DiagnosticStatus.OK and recent:
+            level, message = DiagnosticStatus.WARN, f'{recent} QP failures fell back to the NRIC law in the last second'
         return level, message, values
 
 
