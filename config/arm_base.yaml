@@ -23,8 +23,8 @@ scenario_runner:
       max_applied_unmatched_fraction: 0.01   # plant effort = the commanded torque (brake phase excluded)
       max_replay_max_abs_diff: 1.0e-6     # the offline re-run reproduces the controller: exactly (0) without a QP;
                                           # ProxSuite objects given identical problems can differ by ~3e-9
-      # 2 kHz loop. The issue's target is >= 99 % of ticks on time; this 2-core VM sustains 1200-1480 Hz
-      # with 87-93 % on time (README: a Python + DDS ping-pong costs ~0.6 ms per tick here). In lockstep a slow
+      # 2 kHz loop. The issue's target is >= 99 % of ticks on time; this 2-core VM sustains 950-1300 Hz
+      # with 79-90 % on time (README: a Python + DDS ping-pong costs ~0.6 ms per tick here). In lockstep a slow
       # loop slows the simulated robot, not the physics; these floors catch a loop that has broken down.
       min_control_rate_hz: 600.0
       min_control_on_time_fraction: 0.4   # ticks <= 2 periods after the previous one
