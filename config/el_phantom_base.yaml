@@ -26,6 +26,8 @@ scenario_runner:
 phantom_plant:
   ros__parameters:
     topic_prefix: /phantom
+    activation_subscribers: 2        # start once the controller and the recorder read joint_states (under load the
+                                     # controller discovered the plant 2.5 s after the recorder: a short run)
     model:
       type: phantom_omni
       # TRUE robot: Table S1 values moved by 0.8 x their stated uncertainty, alternating sign

@@ -30,9 +30,9 @@ from dob_control_ros import el_interface as iface
 from dob_control_ros.controllers.ctc import damping_torque
 from dob_control_ros.el_setup import (CNRIC_PARAMS, cnric_from_params, cnric_timing, make_model, per_joint,
                                       reference_from_params)
-from dob_control_ros.nodes.common import (DobNode, LoopStats, ParameterError, declare_parameters, latched_depth,
-                                          latest_only_qos, monotonic_s, ns_to_stamp, observer_controller_health,
-                                          reliable_qos, run_node, stamp_to_ns)
+from dob_control_ros.nodes.common import (DobNode, LoopStats, ParameterError, check_joint_state, declare_parameters,
+                                          latched_depth, latest_only_qos, monotonic_s, ns_to_stamp,
+                                          observer_controller_health, reliable_qos, run_node, stamp_to_ns)
 
 
 class CnricController(DobNode):
@@ -115,15 +115,9 @@ class CnricController(DobNode):
             self.tick()
 
     def _check(self, msg, now_ns):
-        if len(msg.position) != self.n or len(msg.velocity) != self.n:
-            return 'size', None, None
-        if msg.name and list(msg.name) != self.names:
-            # A driver that publishes its joints in another order must not reach the law scrambled.
-            return 'names', None, None
-        q = np.asarray(msg.position, dtype=float)
-        qd = np.asarray(msg.velocity, dtype=float)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            return 'nan', None, qd
+        why, q, qd = check_joint_state(msg, self.n, self.names)
+        if why is not None:
+            return why, q, qd
         if (now_ns - self.latest_arrival_ns) * 1e-9 > self.p['state_timeout_s']:
             return 'stale', q, qd
         return None, q, qd

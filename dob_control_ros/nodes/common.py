@@ -146,6 +146,22 @@ class LoopStats:
         return out
 
 
+def check_joint_state(msg, n, names=None):
+    """(why, q, qd) of a sensor_msgs/JointState for an n-joint controller: why is None for a usable state,
+    else 'size' (position/velocity not n long), 'names' (joint names given but not ``names``, in order: a
+    driver publishing another order must not reach the law scrambled) or 'nan' (non-finite). qd is returned
+    when it is usable, for the safe damping torque."""
+    if len(msg.position) != n or len(msg.velocity) != n:
+        return 'size', None, None
+    if names is not None and msg.name and list(msg.name) != names:
+        return 'names', None, None
+    q = np.asarray(msg.position, dtype=float)
+    qd = np.asarray(msg.velocity, dtype=float)
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+        return 'nan', None, qd
+    return None, q, qd
+
+
 def command_health(stats, rejected, cmd_state):
     """/diagnostics of a simulated plant: its loop, rejected commands, and the command state."""
     s = stats.summary()

@@ -17,9 +17,9 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from dob_control_ros import el_interface as iface
 from dob_control_ros.controllers.ctc import ComputedTorqueController, damping_torque
-from dob_control_ros.nodes.common import (latest_only_qos, DobNode, LoopStats, ParameterError, latched_depth,
-                                          declare_parameters, monotonic_s, ns_to_stamp, observer_controller_health,
-                                          reliable_qos, run_node, stamp_to_ns)
+from dob_control_ros.nodes.common import (latest_only_qos, DobNode, LoopStats, ParameterError, check_joint_state,
+                                          latched_depth, declare_parameters, monotonic_s, ns_to_stamp,
+                                          observer_controller_health, reliable_qos, run_node, stamp_to_ns)
 from dob_control_ros.el_setup import (CTC_PARAMS, SinusoidReference, make_model, observer_from_params,
                                       per_joint)
 
@@ -49,7 +49,7 @@ class CtcController(DobNode):
         self.t_ref0 = None
         self.last_cmd = np.zeros(n)
         self.input_state = 'waiting'
-        self.rejected = {'nan': 0, 'size': 0, 'stale': 0}
+        self.rejected = {'nan': 0, 'size': 0, 'stale': 0, 'names': 0}
         self.clamped = 0
         self.stats = LoopStats(p['control_period'])
 
@@ -93,12 +93,9 @@ class CtcController(DobNode):
             self.tick()
 
     def _check(self, msg, now_ns):
-        if len(msg.position) != self.n or len(msg.velocity) != self.n:
-            return 'size', None, None
-        q = np.asarray(msg.position, dtype=float)
-        qd = np.asarray(msg.velocity, dtype=float)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            return 'nan', None, qd
+        why, q, qd = check_joint_state(msg, self.n, self.names)
+        if why is not None:
+            return why, q, qd
         if self.use_measured and (len(msg.effort) != self.n or not np.all(np.isfinite(msg.effort))):
             return 'nan' if len(msg.effort) == self.n else 'size', None, qd
         # Staleness by arrival: a plant with its own simulated clock stamps in simulated time.
