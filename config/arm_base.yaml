@@ -44,7 +44,8 @@ arm_plant:
       com_offset: [0.005]
       armature: [0.63, 0.63, 0.315, 0.105, 0.105, 0.105]
     step_period: 0.0005              # 2 kHz, as the paper's control rate
-    integration_substeps: 1          # RK4 at 0.5 ms: the stiffest contact (the 20 kN/m wall on ~5 kg) is ~60 rad/s, h w = 0.03
+    integration_substeps: 2          # RK4 at 0.25 ms inside each 0.5 ms step (the stiffest contact, the 20 kN/m wall
+                                     # on ~5 kg, is ~60 rad/s: h w = 0.016); 1 substep gives the same peaks to 4 digits
     clock: sim                       # simulated time, in lockstep with the controller: a host stall or a late
     lockstep: true                   # controller pauses the robot instead of leaving it on an old command (README)
     activation_subscribers: 2        # start once the controller and the recorder read joint_states

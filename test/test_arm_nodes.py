@@ -389,7 +389,9 @@ def plant_rig(tmp_path):
 
     def start(**params):
         p = ElNode(PLANT, probe.context.get_domain_id(), PLANT_NAME,
-                   params={'initial_position': [float(v) for v in Q_D], 'activation_subscribers': 1, **params},
+                   # one RK4 substep: the reported effort of a safe-torque step is then exactly -D q' of its start
+                   params={'initial_position': [float(v) for v in Q_D], 'activation_subscribers': 1,
+                           'integration_substeps': 1, **params},
                    params_files=(BASE,), log_dir=tmp_path)
         procs.append(p)
         return p
