@@ -467,7 +467,9 @@ def test_plant_lockstep_waits_for_answers_then_times_out(plant_rig):
     assert 3 <= len(slow) <= 6, [round(e[4] - t_stop, 3) for e in tail]     # ~ 1 s / 0.2 s
     ref = quick[-1] if quick else log[n_stop - 1]
     gaps = np.diff([ref[4]] + [e[4] for e in slow])
-    assert np.all(gaps > 0.6 * timeout), gaps             # frozen in between (delivery jitter: 0.6)
+    # Frozen in between: one step per time-out. Judged on the median of the arrival gaps: a VM stall delays
+    # one message and bunches it with the next (measured 0.33 s then 0.08 s in a CI run).
+    assert 0.6 * timeout < np.median(gaps) < 1.6 * timeout, gaps
     for prev, e in zip(log[n_stop - 1 + len(quick):], slow):   # stepped with the safe torque -D q' (D = 5)
         assert np.allclose(e[3], -5.0 * prev[2], rtol=0, atol=1e-9), (e[3], prev[2])
 
