@@ -23,9 +23,11 @@ def phantom_runs(tmp_path_factory):
 # machine, whose late ticks it tolerates badly). Its signature is an NDOB estimation error above
 # ROUGH_START_NM for a moment. Likewise the 250 Hz loops need the machine to keep up: measured here late in a
 # session, 190-200 Hz with 6-9 % late ticks left the NDOB pair 2.6 cm apart after 8 s instead of ~1e-4 m. An
-# NDOB run with the rough-start signature, or one that missed its own loop-timing checks, is run once more
-# (both are real runs, the assertions are unchanged); a run without either that misses the ratio fails.
+# NDOB run that misses the ratio AND had the rough-start signature or missed its own loop-timing checks is
+# run again, up to RETRIES times (all are real runs, the assertions are unchanged); a miss without either
+# signature fails at once.
 ROUGH_START_NM = 50.0
+RETRIES = 2
 
 
 def _rough_start(rep):
@@ -41,11 +43,16 @@ def teleop_runs(tmp_path_factory):
     out = tmp_path_factory.mktemp('teleop')
     runs = {name: run_scenario(name, duration=14.0, bags_dir=out, plots=True, domain_id=unique_domain_id(), quiet=True)
             for name in ('teleop_nodob', 'teleop_ndob')}
-    if _rough_start(runs['teleop_ndob']):
-        first = runs['teleop_ndob']['metrics'].get('position_error_rms_settled')
+    nodob_settled = runs['teleop_nodob']['metrics'].get('position_error_rms_settled') or 0.0
+    # Only a run that misses the ratio is run again (a good run that merely missed a timing check is kept),
+    # at most RETRIES times: measured late in a session here, about one start in three was rough.
+    for _ in range(RETRIES):
+        ndob_settled = runs['teleop_ndob']['metrics'].get('position_error_rms_settled') or float('inf')
+        if not (nodob_settled < 10.0 * ndob_settled and _rough_start(runs['teleop_ndob'])):
+            break
+        print(f'teleop_ndob: rough start or slow loop (settled error {ndob_settled}); running it again')
         runs['teleop_ndob'] = run_scenario('teleop_ndob', duration=14.0, bags_dir=out, plots=True,
                                            domain_id=unique_domain_id(), quiet=True)
-        print(f'teleop_ndob: rough start or slow loop (settled error {first}); ran it again')
     return runs
 
 
