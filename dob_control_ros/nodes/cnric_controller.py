@@ -27,15 +27,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from dob_control_ros import el_interface as iface
-from dob_control_ros.controllers.ctc import damping_torque
 from dob_control_ros.el_setup import (CNRIC_PARAMS, cnric_from_params, cnric_timing, make_model, per_joint,
                                       reference_from_params)
-from dob_control_ros.nodes.common import (DobNode, LoopStats, ParameterError, check_joint_state, declare_parameters,
-                                          latched_depth, latest_only_qos, monotonic_s, ns_to_stamp,
-                                          observer_controller_health, reliable_qos, run_node, stamp_to_ns)
+from dob_control_ros.nodes.common import (LoopStats, StateTriggeredController, check_joint_state, declare_parameters,
+                                          latched_depth, latest_only_qos, monotonic_s, observer_controller_health,
+                                          reliable_qos, run_node, stamp_to_ns)
 
 
-class CnricController(DobNode):
+class CnricController(StateTriggeredController):
     events_executor = True   # 2 kHz: see nodes/common.make_executor
 
     def __init__(self):
@@ -88,7 +87,6 @@ class CnricController(DobNode):
                      MultiArrayDimension(label=','.join(cols), size=len(cols), stride=len(cols))]
         self.state_msg = Float64MultiArray()
         self.last_tick_ns = None
-        self.active = False
         self.get_logger().info(f"C-NRIC up: mode {p['mode']}, {n} joints, {1.0 / p['control_period']:g} Hz, "
                                f"QP {'none' if self.ctl.qp is None else f'ProxSuite dense, {self.ctl.nx} variables'}")
 
@@ -104,16 +102,6 @@ class CnricController(DobNode):
         self.active = True
         self.timer = self.create_timer(0.5 * self.p['state_timeout_s'], self.watchdog)
 
-    def on_state(self, msg):
-        self.latest = msg
-        self.latest_arrival_ns = self.now_ns()
-        if self.active:
-            self.tick()
-
-    def watchdog(self):
-        if self.last_tick_ns is not None and (self.now_ns() - self.last_tick_ns) * 1e-9 > self.p['state_timeout_s']:
-            self.tick()
-
     def _check(self, msg, now_ns):
         why, q, qd = check_joint_state(msg, self.n, self.names)
         if why is not None:
@@ -123,13 +111,8 @@ class CnricController(DobNode):
         return None, q, qd
 
     def _reject(self, why, qd):
-        self.rejected[why] = self.rejected.get(why, 0) + 1
-        if self.input_state != why:
-            self.get_logger().error(f'joint state rejected ({why}): safe damping torque', throttle_duration_sec=1.0)
-        self.input_state = why
         self.prev_stamp_ns = None           # restart the nominal robot from the next good sample
-        vel = qd if qd is not None and qd.shape == (self.n,) and np.all(np.isfinite(qd)) else np.zeros(self.n)
-        return damping_torque(vel, self.damping, self.ctl.torque_limit)
+        return self.reject_state(why, qd, self.ctl.torque_limit)
 
     def tick(self):
         start = monotonic_s()

@@ -23,6 +23,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from dob_control_ros.controllers.ctc import damping_torque
 from dob_control_ros.models.unicycle import yaw_from_quaternion
 from dob_control_ros.params import Param, ParameterError  # noqa: F401  (re-exported for the nodes)
 from dob_control_ros.wmr_interface import DIAGNOSTICS
@@ -269,6 +270,38 @@ def make_executor(events=False):
         except ImportError:  # an rclpy without it: same behaviour, more CPU
             pass
     return SingleThreadedExecutor()
+
+
+class StateTriggeredController(DobNode):
+    """A joint-space controller run by each new P/joint_states sample (the plant's clock paces it), with a
+    watchdog that runs a tick when samples stop for longer than state_timeout_s (the tick then finds the
+    state stale). Subclasses set ``state_triggered`` (False: their own timer calls tick), ``active`` (once
+    activated), ``last_tick_ns`` in tick, and ``rejected`` / ``input_state`` / ``damping`` for
+    ``reject_state``. Shared by the CTC (seed 003) and C-NRIC (seed 001) nodes."""
+
+    state_triggered = True
+    active = False
+    last_tick_ns = None
+
+    def on_state(self, msg):
+        self.latest = msg
+        self.latest_arrival_ns = self.now_ns()
+        if self.active and self.state_triggered:
+            self.tick()
+
+    def watchdog(self):
+        if self.last_tick_ns is not None and (self.now_ns() - self.last_tick_ns) * 1e-9 > self.p['state_timeout_s']:
+            self.tick()
+
+    def reject_state(self, why, qd, torque_limit):
+        """Count and log a rejected state (once per change of reason); the safe torque -D q' (zero where the
+        velocity is unusable)."""
+        self.rejected[why] = self.rejected.get(why, 0) + 1
+        if self.input_state != why:
+            self.get_logger().error(f'joint state rejected ({why}): safe damping torque', throttle_duration_sec=1.0)
+        self.input_state = why
+        vel = qd if qd is not None and qd.shape == (self.n,) else np.zeros(self.n)
+        return damping_torque(vel, self.damping, torque_limit)
 
 
 def run_node(node_class, args=None):

@@ -17,13 +17,13 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from dob_control_ros import el_interface as iface
 from dob_control_ros.controllers.ctc import ComputedTorqueController, damping_torque
-from dob_control_ros.nodes.common import (latest_only_qos, DobNode, LoopStats, ParameterError, check_joint_state,
-                                          latched_depth, declare_parameters, monotonic_s, ns_to_stamp,
+from dob_control_ros.nodes.common import (LoopStats, ParameterError, StateTriggeredController, check_joint_state,
+                                          declare_parameters, latched_depth, latest_only_qos, monotonic_s, ns_to_stamp,
                                           observer_controller_health, reliable_qos, run_node, stamp_to_ns)
 from dob_control_ros.el_setup import (CTC_PARAMS, SinusoidReference, make_model, observer_from_params,
                                       per_joint)
 
-class CtcController(DobNode):
+class CtcController(StateTriggeredController):
     events_executor = True   # 1 kHz: see nodes/common.make_executor
 
     def __init__(self):
@@ -64,7 +64,7 @@ class CtcController(DobNode):
         self.state_msg.points = [self.state_pt]
         self.saturated_ticks = 0
         self.last_tick_ns = None
-        self.active = False
+        self.state_triggered = p['trigger'] == 'state'
         self.get_logger().info(f"CTC up: {p['model.type']} nominal, observer {p['observer.type']}"
                                + (f" (gain eigenvalues at q_r(0): "
                                   f"{np.round(np.linalg.eigvals(self.observer.gain(self.ref(0.0)[0])), 2)})"
@@ -79,18 +79,6 @@ class CtcController(DobNode):
             self.timer = self.create_timer(p['control_period'], self.tick)
         else:
             self.timer = self.create_timer(0.5 * p['state_timeout_s'], self.watchdog)
-
-    def on_state(self, msg):
-        self.latest = msg
-        self.latest_arrival_ns = self.now_ns()
-        if self.active and self.p['trigger'] == 'state':
-            self.tick()
-
-    def watchdog(self):
-        """State-triggered mode: with no tick for longer than state_timeout_s, run one (it finds the state
-        stale and sends the safe torque)."""
-        if self.last_tick_ns is not None and (self.now_ns() - self.last_tick_ns) * 1e-9 > self.p['state_timeout_s']:
-            self.tick()
 
     def _check(self, msg, now_ns):
         why, q, qd = check_joint_state(msg, self.n, self.names)
@@ -116,12 +104,7 @@ class CtcController(DobNode):
         stamp_ns = stamp_to_ns(msg.header.stamp)
         clamped = False
         if why is not None:
-            self.rejected[why] += 1
-            if self.input_state != why:
-                self.get_logger().error(f'joint state rejected ({why}): safe damping torque', throttle_duration_sec=1.0)
-            self.input_state = why
-            vel = qd if qd is not None and qd.shape == (self.n,) else np.zeros(self.n)
-            tau = damping_torque(vel, self.damping, self.ctc.torque_limit)
+            tau = self.reject_state(why, qd, self.ctc.torque_limit)
             tau_hat = np.full(self.n, math.nan)
             qr = qdr = qddr = np.full(self.n, math.nan)
             # The observer keeps its state: the next good sample advances it from the last good one
