@@ -26,28 +26,10 @@ from dob_control_ros.el_setup import (CNRIC_PARAMS, PLANT_PARAMS, cnric_from_par
                                       per_joint, reference_from_params)
 
 QP_ACTIVE_TOL = 1e-6          # N m
-LATE_FACTORS = (1.5, 2.0)     # a period longer than 2 T: the tick came at least one period late
 
 
 def _f(x):
     return None if x is None or not np.isfinite(x) else float(x)
-
-
-def timing(times_s, period, prefix):
-    t = np.sort(np.asarray(times_s, dtype=float))
-    out = {f'{prefix}_ticks': int(t.size)}
-    if t.size < 3:
-        return out
-    d = np.diff(t)
-    out.update({f'{prefix}_rate_hz': (t.size - 1) / float(t[-1] - t[0]),
-                f'{prefix}_period_p50_s': float(np.median(d)),
-                f'{prefix}_period_p99_s': float(np.percentile(d, 99)),
-                f'{prefix}_period_max_s': float(np.max(d)),
-                f'{prefix}_jitter_p99_s': float(np.percentile(np.abs(d - period), 99)),
-                f'{prefix}_late_fraction': float(np.mean(d > 1.5 * period)),
-                f'{prefix}_late_one_period_fraction': float(np.mean(d > 2.0 * period)),
-                f'{prefix}_on_time_fraction': float(np.mean(d <= 2.0 * period))})
-    return out
 
 
 def telemetry(msgs, prefix):
@@ -71,7 +53,7 @@ def _ns(rows, idx, which):
 
 
 def compute_arm(run_dir, params, msgs, cfg):
-    from dob_control_ros.bag.el_checks import flat_params, message_counts
+    from dob_control_ros.bag.el_checks import flat_params, message_counts, timing
     robot = cfg.get('robot', 'arm_plant')
     ctrl = cfg.get('controller', 'arm_controller')
     pp = flat_params(params, robot, PLANT_PARAMS)

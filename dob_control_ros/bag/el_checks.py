@@ -45,10 +45,13 @@ def _f(x):
 
 
 def timing(times_s, period, prefix):
-    """Rate and period statistics of a fixed-rate loop from its tick times (s)."""
+    """Rate and period statistics of a fixed-rate loop from its tick times (s). late: a period longer than
+    LATE_FACTOR periods; late_one_period / on_time: longer / not longer than 2 periods (the tick came at
+    least one period late)."""
     t = np.sort(np.asarray(times_s, dtype=float))
     out = {f'{prefix}_{k}': None for k in ('rate_hz', 'period_p50_s', 'period_p99_s', 'period_max_s',
-                                           'jitter_p99_s', 'late_fraction', 'ticks')}
+                                           'jitter_p99_s', 'late_fraction', 'late_one_period_fraction',
+                                           'on_time_fraction', 'ticks')}
     out[f'{prefix}_ticks'] = int(t.size)
     if t.size < 3:
         return out
@@ -57,7 +60,9 @@ def timing(times_s, period, prefix):
                 f'{prefix}_period_p50_s': float(np.median(d)), f'{prefix}_period_p99_s': float(np.percentile(d, 99)),
                 f'{prefix}_period_max_s': float(np.max(d)),
                 f'{prefix}_jitter_p99_s': float(np.percentile(np.abs(d - period), 99)),
-                f'{prefix}_late_fraction': float(np.mean(d > LATE_FACTOR * period))})
+                f'{prefix}_late_fraction': float(np.mean(d > LATE_FACTOR * period)),
+                f'{prefix}_late_one_period_fraction': float(np.mean(d > 2.0 * period)),
+                f'{prefix}_on_time_fraction': float(np.mean(d <= 2.0 * period))})
     return out
 
 
