@@ -98,9 +98,6 @@ def rk4(q, qd, tau, ext, h):
     return (q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q), qd + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v))
 
 
-SOLVE_TIMES = []
-
-
 def run(mode, traj, duration, ext=lambda q: np.zeros(6), **kw):
     q_d0, _, _ = traj(0.0)
     ctl = ConstrainedNric(NOMINAL, dt=DT, mode=mode, q0=q_d0, **kw)
@@ -111,8 +108,6 @@ def run(mode, traj, duration, ext=lambda q: np.zeros(6), **kw):
         t = k * DT
         q_d, qd_d, qdd_d = traj(t)
         out = ctl.step(q, qd, q_d, qd_d, qdd_d)
-        if out.solve_time > 0:
-            SOLVE_TIMES.append(out.solve_time)
         for key, val in (('t', t), ('q', q), ('qd', qd), ('qdes', q_d), ('tau', out.tau),
                          ('tau_a', out.tau_a), ('e_nr', out.e_nr), ('gtmu', out.gtmu), ('lam', out.lam),
                          ('phi', out.phi_n), ('ext', ext(q)), ('status', out.status),
@@ -599,13 +594,6 @@ def test_outputs_do_not_alias_controller_buffers():
         for i, x in enumerate(arrays):
             assert not any(np.shares_memory(x, buf) for buf in bufs), (mode, i)
             assert not any(np.shares_memory(x, y) for y in arrays[i + 1:]), (mode, i)
-
-
-def test_zz_report_solve_times():
-    if not SOLVE_TIMES:
-        pytest.skip('no QP solves recorded')
-    st = np.array(SOLVE_TIMES) * 1e6
-    print(f'\nQP solve time: n={st.size} median {np.median(st):.1f} us, p99 {np.percentile(st, 99):.1f} us')
 
 
 def test_missed_sample_catch_up_keeps_the_robots_aligned():

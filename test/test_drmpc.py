@@ -132,6 +132,29 @@ def test_command_inside_diamond_for_any_d_hat(N, d_hat):
                 assert in_diamond(u[0] - d_hat, u[1], prm.a, prm.b, tol=1e-9)
 
 
+# The command the tracking error asks for lies on a vertex of the diamond: the MPC must reach it, not stop
+# inside (a tighter set than configured, e.g. b/2 or a large DIAMOND_MARGIN, only shows from this side).
+# Measured (N = 80 and 8): each case below returns its vertex to 1e-6.
+VERTEX_CASES = [
+    (([3.0, 0.0], 0.0, 0.0), (1.0, 0.0)),        # leader far ahead: full speed (a, 0)
+    (([3.0, 0.0], 0.0, 0.3), (1.0, 0.0)),        # same with d_hat: the executed command is on the vertex
+    (([-1.0, 0.0], 0.0, 0.0), (-1.0, 0.0)),      # leader behind: full reverse
+    (([0.0, 1.0], math.pi, 0.0), (0.0, 2.0)),    # facing away, leader to the left: turn in place at b
+    (([0.0, 0.3], math.pi / 2, 0.0), (0.0, 2.0)),
+]
+
+
+@pytest.mark.parametrize('case,vertex', VERTEX_CASES)
+@pytest.mark.parametrize('N', [80, 8])
+def test_command_reaches_the_diamond_vertex_the_error_asks_for(N, case, vertex):
+    mpc = make(N)
+    p0, th0, d_hat = case
+    res = mpc.solve(np.array(p0), th0, U_R, d_hat)
+    assert res.fallback == 'none', res.status
+    np.testing.assert_allclose(res.command, vertex, rtol=0, atol=1e-4)
+    assert diamond_value(res.command, mpc.params) == pytest.approx(1.0, abs=1e-6)
+
+
 def test_projection_scales_onto_the_boundary():
     """A plan marginally outside the set (as solver tolerance can leave it) is scaled onto it."""
     mpc = make(8)

@@ -711,19 +711,21 @@ def test_teleop_position_error_follows_derived_dynamics(use_observer):
             np.testing.assert_allclose(got, pred, rtol=0, atol=1e-3 * scale)      # measured 1e-5
 
 
-@pytest.mark.filterwarnings('ignore::RuntimeWarning')          # the diverging run overflows
 def test_teleop_unfiltered_acceleration_channel_diverges_and_the_filter_fixes_it():
     """Why controllers/teleop.py filters the exchanged signals: sampled, the acceleration channel
     (x_m'' <- x_s''[k-1], x_s'' <- x_m''[k-1]) has a pole near z = -(1 + K_v dt) = -1.05 at 1 kHz and the
-    pair diverges within ~0.25 s even without a hand mass; with the filter it converges."""
-    try:
-        raw = teleop_sim(0.5, np.radians([35.0, 55.0]), signal_filter_hz=0.0)
-        d_raw = np.abs(raw['dx'])
-        diverged = not np.all(np.isfinite(d_raw)) or np.nanmax(d_raw) > 10.0 * np.abs(raw['dx'][0]).max()
-    except (ValueError, FloatingPointError, OverflowError):   # the state overflowed into sin/cos
-        diverged = True
-    assert diverged
+    pair diverges within ~0.25 s even without a hand mass; with the filter it converges. teleop_sim stops
+    at |dx| > 1 m, before anything overflows: no exception is expected here."""
+    raw = teleop_sim(0.5, np.radians([35.0, 55.0]), signal_filter_hz=0.0)
+    assert raw['t'][-1] < 0.4                                      # stopped on divergence (measured 0.258 s)
+    assert np.abs(raw['dx'][-1]).max() > 10.0 * np.abs(raw['dx'][0]).max()
+    # The growth is the predicted oscillating pole: the tick-to-tick step of dx grows by ~1 + K_v dt = 1.05 per
+    # tick in the linear phase (ticks 150-200; measured 1.037), not by an arbitrary blow-up.
+    step = np.linalg.norm(np.diff(raw['dx'], axis=0), axis=1)
+    growth = (step[200] / step[150]) ** (1.0 / 50)
+    assert 1.02 < growth < 1.08, growth
     filt = teleop_sim(0.5, np.radians([35.0, 55.0]), signal_filter_hz=30.0)
+    assert filt['t'][-1] == pytest.approx(0.5)
     assert np.all(np.isfinite(filt['dx']))
     assert np.abs(filt['dx']).max() <= np.abs(filt['dx'][0]).max() * 1.01
 
@@ -756,3 +758,100 @@ def test_teleop_slave_disturbance_offset_and_ndob_compensation():
     assert np.linalg.norm(on['dx'][-1]) < 0.05 * np.linalg.norm(off['dx'][-1])
     np.testing.assert_allclose(on['f_hat_s'][-1], f_ds, rtol=0, atol=0.01 * np.linalg.norm(f_ds))
     assert np.abs(on['f_hat_m'][-1]).max() < 0.02 * np.linalg.norm(f_ds)
+
+
+def _random_two_link_state(rng):
+    q = np.array([rng.uniform(-1.0, 1.0), rng.uniform(0.4, 2.2)])     # elbow away from the singularity q2 = 0
+    return q, rng.normal(size=2)
+
+
+def test_teleop_force_channels_give_the_closed_loops_63_64_pointwise():
+    """The operator and environment forces (channels C2, C3, C5, C6) with the estimates in the loop: applied to
+    the side's own (perfectly modelled) plant, the laws (61)/(62) must give the closed loops
+        master (63):  x_m'' - x_s'' = -K_mv dx' - K_mp dx + C_mf (f_h - f_e) + M_xm^-1 (f_dm - f_dm_hat)
+        slave  (64'): x_s'' - x_m'' =  K_sv dx' + K_sp dx + C_sf (f_h - f_e) + M_xs^-1 (f_ds - f_ds_hat)
+    with the plants M_xm x_m'' + N_xm = f_m + f_h + f_dm and M_xs x_s'' + N_xs = f_s - f_e + f_ds (46)-(52).
+    Every other test of the 4-channel law runs with f_h = f_e = 0; a sign slip on either force channel fails here."""
+    rng = np.random.default_rng(11)
+    gains = dict(kv=[40.0, 55.0], kp=[30.0, 45.0], c_mf=[1.5, 0.7], c_sf=[0.8, 1.2], observer_gain=50.0,
+                 signal_filter_hz=0.0)          # 0: the exchanged signals pass unfiltered
+    master_m, slave_m = TwoLinkPlanarArm(2.3, 2.3, 0.5, 0.5), TwoLinkPlanarArm(1.5, 1.5, 0.5, 0.5)
+    kv, kp = np.array(gains['kv']), np.array(gains['kp'])
+    for _ in range(10):
+        (qm, qdm), (qs, qds) = _random_two_link_state(rng), _random_two_link_state(rng)
+        f_h, f_e, f_dm, f_ds, fh_m, fh_s, acc_m, acc_s = (rng.normal(size=2) * 5.0 for _ in range(8))
+        ms, ss = FourChannelSide(master_m, 'master', **gains), FourChannelSide(slave_m, 'slave', **gains)
+        ms.reset(fh_m)
+        ss.reset(fh_s)
+        xm, xdm = master_m.forward_kinematics(qm), master_m.jacobian(qm) @ qdm
+        xs, xds = slave_m.forward_kinematics(qs), slave_m.jacobian(qs) @ qds
+        dx, dxd, df = xm - xs, xdm - xds, f_h - f_e
+        cm = ms.control(qm, qdm, xs, xds, acc_s, f_h, f_e, 1e-3)
+        cs = ss.control(qs, qds, xm, xdm, acc_m, f_h, f_e, 1e-3)
+        # the plants: joint torque J^T (f + f_ext + f_d)
+        jm, js = master_m.jacobian(qm), slave_m.jacobian(qs)
+        qddm = master_m.forward_dynamics(qm, qdm, cm['tau'] + jm.T @ (f_h + f_dm))
+        qdds = slave_m.forward_dynamics(qs, qds, cs['tau'] + js.T @ (-f_e + f_ds))
+        xddm = master_m.jacobian_dot(qm, qdm) @ qdm + jm @ qddm
+        xdds = slave_m.jacobian_dot(qs, qds) @ qds + js @ qdds
+        mxm, mxs = cartesian_dynamics(master_m, qm, qdm)[0], cartesian_dynamics(slave_m, qs, qds)[0]
+        np.testing.assert_allclose(
+            xddm - acc_s, -kv * dxd - kp * dx + np.array(gains['c_mf']) * df + np.linalg.solve(mxm, f_dm - fh_m),
+            rtol=0, atol=1e-8)
+        np.testing.assert_allclose(
+            xdds - acc_m, kv * dxd + kp * dx + np.array(gains['c_sf']) * df + np.linalg.solve(mxs, f_ds - fh_s),
+            rtol=0, atol=1e-8)
+
+
+def test_teleop_ndob_69_70_estimate_the_disturbance_with_operator_and_environment_forces():
+    """(69)/(70) with f_h, f_e != 0: one Euler step from f_hat over dt must be
+        f_hat + dt [-L f_hat + L f_d +- Psi_x^T s],  Psi_x = (C_mf^-1 + C_sf^-1)^-1 C_own^-1 M_x^-1 (67)/(68),
+    because the measured M_x x'' + N_x - f_h - f_m (master) / + f_e - f_s (slave) is exactly the plant's f_d when
+    x'' comes from the plant. A sign slip on f_h or f_e biases f_hat by 2 f_h (or 2 f_e) here."""
+    rng = np.random.default_rng(12)
+    c_mf, c_sf, L, gamma, dt = np.array([1.5, 0.7]), np.array([0.8, 1.2]), np.array([50.0, 30.0]), 2.0, 1e-3
+    for role, model in (('master', TwoLinkPlanarArm(2.3, 2.3, 0.5, 0.5)), ('slave', TwoLinkPlanarArm(1.5, 1.5, 0.5, 0.5))):
+        for _ in range(5):
+            q, qd = _random_two_link_state(rng)
+            f_h, f_e, f_d, f_hat0, f_ctrl, dx, dxd = (rng.normal(size=2) * 5.0 for _ in range(7))
+            side = FourChannelSide(model, role, 50.0, 50.0, c_mf, c_sf, L, gamma=gamma, signal_filter_hz=0.0)
+            side.reset(f_hat0)
+            jac = model.jacobian(q)
+            ext = f_h if role == 'master' else -f_e
+            qdd = model.forward_dynamics(q, qd, jac.T @ (f_ctrl + ext + f_d))
+            got = side.observe(q, qd, qdd, f_ctrl, f_h, f_e, dx, dxd, dt)
+            mx = cartesian_dynamics(model, q, qd)[0]
+            psi = np.diag(1.0 / (1.0 / c_mf + 1.0 / c_sf) / (c_mf if role == 'master' else c_sf)) @ np.linalg.inv(mx)
+            s = dxd + gamma * dx
+            expect = f_hat0 + dt * (-L * f_hat0 + L * f_d + (1.0 if role == 'master' else -1.0) * psi.T @ s)
+            np.testing.assert_allclose(got, expect, rtol=0, atol=1e-9 * (1 + np.abs(expect).max()))
+
+
+# =========================================================================== 7. the scenarios' designed gains
+def _scenario_controller(scenario, node):
+    from dob_control_ros.bag.el_checks import flat_params
+    from dob_control_ros.el_setup import CTC_PARAMS, SinusoidReference, make_model, per_joint
+    from dob_control_ros.runner import load_scenario
+    cp = flat_params(load_scenario(scenario), node, CTC_PARAMS)
+    model = make_model(cp)
+    ref = SinusoidReference(*(per_joint(cp, k, model.dof) for k in (
+        'reference.offsets', 'reference.amplitudes', 'reference.frequencies', 'reference.phases')))
+    return cp, model, ref
+
+
+def test_phantom_ndob_gain_is_the_designed_alpha_minv():
+    """The PHANToM NDOB as the scenario builds it (el_setup.observer_from_params): L(q) = alpha M^-1(q) with
+    alpha = alpha_d nu_2 (32), alpha_d = 100 1/s and nu_2 = max eig M(q_r(t)) over the reference (README: 0.0080
+    kg m^2, 417 1/s on joint 3). nu_2 is recomputed here on a finer grid of the reference; a gain several times
+    lower than designed (the NDOB then still beats no DOB by far) fails."""
+    from dob_control_ros.el_setup import observer_from_params
+    cp, model, ref = _scenario_controller('el_phantom_ndob', 'phantom_controller')
+    assert cp['observer.type'] == 'ndob' and cp['observer.alpha_d'] == 100.0
+    period = 2 * math.pi / 2.5132741228718345
+    nu2 = max(np.linalg.eigvalsh(model.mass_matrix(ref(t)[0])).max() for t in np.linspace(0, period, 4001))
+    assert nu2 == pytest.approx(0.0080, abs=5e-5)
+    obs = observer_from_params(cp, model, ref)
+    for t in np.linspace(0, period, 7):
+        q = ref(t)[0]
+        np.testing.assert_allclose(obs.gain(q), 100.0 * nu2 * np.linalg.inv(model.mass_matrix(q)), rtol=1e-3)
+    assert obs.gain(ref(0.0)[0])[1, 1] == pytest.approx(417.0, rel=0.01)
