@@ -57,7 +57,18 @@ PLANT_PARAMS = model_params('model.', 'true robot') + [
     Param('lockstep', False, 'with clock: sim, step only once the controller has answered the last published '
           'state (its command carries that state\'s stamp; C-NRIC does), as a lockstep simulator does: a late '
           'controller slows the simulated robot down instead of leaving it on an old command; after cmd_timeout_s '
-          'without an answer the plant steps on with the safe torque'),
+          'without an answer the plant steps on with the safe torque. With external_wrench.enabled it also waits for '
+          'the external wrench answering that state (zero force after the time-out). While braked (before the first '
+          'command) the simulated time does not advance: it starts when the controller takes over'),
+    Param('lockstep_pacing', 'wall', "lockstep: 'wall' = at most one step per step_period of wall time (a real-time "
+          "target; a late answer delays the step); 'free' = a step as soon as its answers are in (as fast as the "
+          "loop allows: the simulated time may run ahead of the wall clock)", choices=('wall', 'free')),
+    Param('sim_start_s', -1.0, "with clock: sim, the simulated time of the start (stamps begin there); -1 = the "
+          "wall clock at start. Plants that must share one time base (the teleoperation pair, in lockstep) set the "
+          "same value", 's', -1.0, 1e9),
+    Param('sim_duration_s', 0.0, "with clock: sim, stop stepping once the simulated time since the start reaches "
+          "this and say so (the scenario runner then ends the run): a run of a fixed simulated length however fast "
+          "the machine is; 0 = run until stopped", 's', 0.0, 1e6),
     Param('initial_position', [0.0], 'q(0) per joint (1 value = every joint)', 'rad', -100.0, 100.0),
     Param('initial_velocity', [0.0], 'q\'(0) per joint', 'rad/s', -1e3, 1e3),
     Param('torque_limit', [math.inf], 'actuator torque limit per joint (inf = none)', 'N m', 1e-9, math.inf),
@@ -113,6 +124,8 @@ CTC_PARAMS = model_params('model.', 'nominal model') + [
     Param('trigger', 'state', "'state': run a control step on each new state sample (the plant's clock paces "
           "the loop, one rclpy callback per step; a watchdog at state_timeout_s / 2 catches a stalled plant); "
           "'timer': on our own timer at control_period", choices=('state', 'timer')),
+    Param('state_queue_depth', 1, 'joint_states queue: 1 = act on the newest sample only; 2 with a lockstep plant, '
+          'which waits for an answer to every state', '', 1, 100),
     Param('ctc.kp', [1.4], 'K_p per joint (seed: 1.4 I)', '', 1e-9, 1e9),
     Param('ctc.kd', [0.5], 'K_d per joint (seed: 0.5 I)', '', 1e-9, 1e9),
     Param('ctc.gain_space', 'torque', 'where K_p, K_d act (see controllers/ctc.py)', choices=GAIN_SPACES),
@@ -196,7 +209,13 @@ TELEOP_PARAMS = model_params('model.', 'nominal model') + [
     Param('other_prefix', '/slave', "the other robot's topic prefix (its channel)"),
     Param('master_prefix', '/master', 'prefix of the master (its sensed wrench is f_h)'),
     Param('slave_prefix', '/slave', 'prefix of the slave (its sensed wrench is -f_e)'),
-    Param('control_period', 0.002, 'control period (its own timer)', 's', 1e-4, 1.0),
+    Param('control_period', 0.002, 'control period (its own timer; with trigger: state, the plants\' step)', 's',
+          1e-4, 1.0),
+    Param('trigger', 'timer', "'timer': a step on our own timer with the newest inputs (wall clock); 'state': one "
+          "step per own state sample, with the other side's channel and force of the previous sample (a one-period "
+          "channel delay), waiting for them: for plants in lockstep sharing one simulated time base "
+          "(el_plant sim_start_s), which makes the run deterministic; commands carry the state's stamp",
+          choices=('timer', 'state')),
     Param('gains.k_v', [50.0], 'K_mv (master) or K_sv (slave) per axis (seed: 50 I)', '1/s', 1e-9, 1e9),
     Param('gains.k_p', [50.0], 'K_mp (master) or K_sp (slave) per axis (seed: 50 I)', '1/s^2', 1e-9, 1e9),
     Param('gains.c_mf', [1.0], 'C_mf force reflection gain per axis (seed: I)', '1/kg', 1e-9, 1e9),

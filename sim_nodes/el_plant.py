@@ -31,7 +31,8 @@ from dob_control_ros import el_interface as iface
 from dob_control_ros.models.contact import PlaneContact
 from dob_control_ros.models.el import PhantomOmniModel
 from dob_control_ros.models.friction import StribeckFriction
-from dob_control_ros.nodes.common import (DobNode, LoopStats, ParameterError, command_health, declare_parameters,
+from dob_control_ros.nodes.common import (SIM_DONE_MARK, DobNode, LoopStats, ParameterError, command_health,
+                                          declare_parameters,
                                           latched_depth, latest_only_qos, monotonic_s, ns_to_stamp, reliable_qos,
                                           run_node, stamp_to_ns)
 from dob_control_ros.el_setup import PLANT_PARAMS, make_model, per_joint
@@ -103,10 +104,16 @@ class ElPlant(DobNode):
         self.lockstep = p['lockstep']
         if self.lockstep and p['clock'] != 'sim':
             raise ParameterError("parameter 'lockstep' needs clock: sim (the simulated time waits for the controller)")
+        for name in ('sim_start_s', 'sim_duration_s'):
+            if p[name] > 0.0 and p['clock'] != 'sim':
+                raise ParameterError(f"parameter '{name}' needs clock: sim (with clock: wall stamps are the wall clock)")
+        self.sim_done = False
         self.lockstep_pending = False      # a tick is waiting for the answer to prev_pub_ns
         self.lockstep_wait_ns = None
         self.lockstep_waits = 0
         self.cmd_history = {}              # lockstep: answered state stamp -> (torque, arrival ns)
+        self.wrench_history = {}           # lockstep + external wrench: answered state stamp -> (force, arrival ns)
+        self.wrench_timeouts = 0
         self.last_pub_ns = None
         self.prev_pub_ns = None
         self.steps = 0
@@ -122,8 +129,9 @@ class ElPlant(DobNode):
         self.pub_wrench = None
         if self.use_wrench:
             self.pub_wrench = self.create_counted_publisher(WrenchStamped, iface.topic(pre, iface.SENSED_WRENCH), qos)
+            # In lockstep every answer is needed (a depth-1 queue dropped some: the next one was applied early).
             self.create_subscription(WrenchStamped, iface.topic(pre, iface.EXTERNAL_WRENCH), self.on_wrench,
-                                     latest_only_qos())
+                                     self._answer_qos())
         self.pub_contact = None
         if self.contact is not None:
             self.pub_contact = self.create_counted_publisher(WrenchStamped, iface.topic(pre, iface.CONTACT_WRENCH), qos)
@@ -132,7 +140,7 @@ class ElPlant(DobNode):
         # In lockstep the plant picks the answer by stamp, so it must not lose one in a depth-1 queue (a
         # lost answer meant using the next, newer one: zero delay for that step, 5-7 % of steps measured).
         self.create_subscription(JointState, iface.topic(pre, iface.JOINT_COMMANDS), self.on_cmd,
-                                 reliable_qos(8) if self.lockstep else latest_only_qos())
+                                 self._answer_qos())
         # Preallocated messages: only the numbers change per tick.
         self.js = JointState(name=self.names)
         self.truth = JointTrajectory(joint_names=self.names)
@@ -142,6 +150,12 @@ class ElPlant(DobNode):
         self.wrench_msg.header.frame_id = 'base'
 
     activation_wait_s = 10.0
+
+    def _answer_qos(self):
+        """Lockstep: every answer (command, wrench) is needed, by stamp: none may be dropped in a depth-1 queue.
+        Volatile, so that any reliable publisher matches (a transient-local request refuses volatile ones); an answer
+        lost to a late match at the start is sent again, since the held start state keeps coming until answered."""
+        return reliable_qos(8) if self.lockstep else latest_only_qos()
 
     def all_publishers_matched(self):
         """Every publisher has a reader, joint_states at least `activation_subscribers` (the controller and
@@ -153,11 +167,12 @@ class ElPlant(DobNode):
 
     def activate(self):
         p = self.p
-        self.t0_ns = self.now_ns()
-        self.last_ns = self.t0_ns
-        self.sim_ns = self.t0_ns          # simulated time as a stamp (= wall clock with clock: wall)
+        self.last_ns = self.now_ns()
+        # Simulated time as a stamp (= the wall clock with clock: wall); t0 is the time origin of the disturbances.
+        self.t0_ns = self.last_ns if p['sim_start_s'] < 0.0 else int(round(p['sim_start_s'] * 1e9))
+        self.sim_ns = self.t0_ns
         self.timer = self.create_timer(p['step_period'], self.step)
-        self.publish_state(self.t0_ns)
+        self.publish_state(self.sim_ns)
         self.get_logger().info(f"plant up: {p['model.type']} ({self.n} joints), step {p['step_period']} s x "
                                f"{p['integration_substeps']} RK4 substeps, topics under {p['topic_prefix']}")
 
@@ -200,6 +215,12 @@ class ElPlant(DobNode):
             return
         self.f_ext = f
         self.f_ext_ns = self.now_ns()
+        if self.lockstep:
+            self.wrench_history[stamp_to_ns(msg.header.stamp)] = (f, self.f_ext_ns)
+            if len(self.wrench_history) > 8:
+                self.wrench_history.pop(next(iter(self.wrench_history)))
+            if self.lockstep_pending:
+                self.step()       # the tick may have been waiting for this answer
 
     def command_torque(self, now_ns, qd):
         timeout = self.p['cmd_timeout_s']
@@ -261,7 +282,8 @@ class ElPlant(DobNode):
             if self.contact is not None:
                 self.update_contact()          # held still, but touching: report the force
             self.last_ns = now_ns
-            self.sim_ns = now_ns if self.p['clock'] == 'wall' else self.sim_ns + int(round(dt_total * 1e9))
+            if not self.lockstep:              # in lockstep simulated time starts with the first command
+                self.sim_ns = now_ns if self.p['clock'] == 'wall' else self.sim_ns + int(round(dt_total * 1e9))
             return
         tau = self.latched_tau
         safe = tau is None
@@ -295,6 +317,8 @@ class ElPlant(DobNode):
     def step(self):
         start = monotonic_s()
         now_ns = self.now_ns()
+        if self.sim_done:
+            return
         if self.lockstep and not self.braked and not self._latch_answer(now_ns):
             return                # wait: the tick runs when the answer arrives (on_cmd) or on time-out
         self.stats.tick_start(now_ns * 1e-9)
@@ -304,15 +328,35 @@ class ElPlant(DobNode):
         self.torque_integral = np.zeros(self.n)
         self.time_integral = 0.0
         self.publish_state(self.sim_ns)
+        duration = self.p['sim_duration_s']
+        if duration > 0.0 and (self.sim_ns - self.t0_ns) * 1e-9 >= duration - 1e-9 and not self.braked:
+            # Hold the last state (the controllers then see no new sample) and tell the runner.
+            self.sim_done = True
+            self.timer.cancel()
+            print(f'{SIM_DONE_MARK} {self.get_name()} at {duration:g} s', flush=True)
+            self.stats.tick_end(monotonic_s() - start)
+            return
         # Latch the inputs for the next interval (the servo cycle reads its command here; in lockstep the
         # next tick latches the answer it waits for).
         if not self.lockstep or self.braked:
             self.latched_tau = self.command_torque(now_ns, self.qd)
-        self.latched_f_ext = self.external_force(now_ns)
+            # In lockstep the held start state must read the same however often it is repeated (its consumers pair
+            # messages by stamp): no external force on the sensor until the run starts.
+            self.latched_f_ext = np.zeros(2) if self.lockstep else self.external_force(now_ns)
         if self.braked and self.latched_tau is not None:
             self.braked = False
             self.get_logger().info('first command: brakes released')
         self.stats.tick_end(monotonic_s() - start)
+        if self.lockstep and not self.braked and self.p['lockstep_pacing'] == 'free':
+            # Free-running: the next step runs as soon as its answers are in (now, or on their arrival).
+            self.lockstep_pending = True
+            if self._answers_in():
+                self.step()
+
+    def _answers_in(self):
+        want = self.prev_pub_ns
+        return (self._answer(self.cmd_history, want) is not None
+                and (not self.use_wrench or self._answer(self.wrench_history, want) is not None))
 
     def _latch_answer(self, now_ns):
         """Lockstep: the interval about to be integrated uses the controller's answer to the state published
@@ -320,15 +364,16 @@ class ElPlant(DobNode):
         full period to answer while the plant integrates). Not there yet: wait (False). After cmd_timeout_s
         without it: step on with the safe torque."""
         want = self.prev_pub_ns
-        hit = None if want is None else self.cmd_history.get(want)
-        if hit is None and want is not None:
-            # A newer answer (the one for `want` was overtaken in the depth-1 queue) will do.
-            newer = [k for k in self.cmd_history if k >= want]
-            hit = self.cmd_history[min(newer)] if newer else None
-        if hit is not None or want is None:
+        hit = self._answer(self.cmd_history, want)
+        wrench = self._answer(self.wrench_history, want) if self.use_wrench else None
+        if want is None or (hit is not None and (wrench is not None or not self.use_wrench)):
             if hit is not None:
-                self.cmd, self.cmd_stamp_ns = hit
+                # The answer to that state, however long ago it came (the step may have waited for the wrench):
+                # in lockstep an answer is matched by stamp, not judged by its age.
+                self.cmd, self.cmd_stamp_ns = hit[0], now_ns
                 self.latched_tau = self.command_torque(now_ns, self.qd)
+            if wrench is not None:
+                self.latched_f_ext = wrench[0]
             self.lockstep_pending = False
             self.lockstep_wait_ns = None
             return True
@@ -338,18 +383,39 @@ class ElPlant(DobNode):
         timeout = self.p['cmd_timeout_s']
         if timeout > 0.0 and (now_ns - self.lockstep_wait_ns) * 1e-9 > timeout:
             # No answer: the safe torque, whatever else arrived (a command answering an older state is
-            # not an answer).
-            if self.latched_tau is not None or self.cmd_state != 'stale':
-                self.rejected['stale'] += 1
-                self.cmd_state = 'stale'
-                self.get_logger().warn(f'lockstep: no answer within {timeout} s: safe damping torque',
-                                       throttle_duration_sec=1.0)
-            self.latched_tau = None
+            # not an answer); without the wrench's answer, no external force for this step.
+            if hit is None:
+                if self.latched_tau is not None or self.cmd_state != 'stale':
+                    self.rejected['stale'] += 1
+                    self.cmd_state = 'stale'
+                    self.get_logger().warn(f'lockstep: no answer within {timeout} s: safe damping torque',
+                                           throttle_duration_sec=1.0)
+                self.latched_tau = None
+            else:
+                self.cmd, self.cmd_stamp_ns = hit[0], now_ns
+                self.latched_tau = self.command_torque(now_ns, self.qd)
+            if self.use_wrench:
+                self.latched_f_ext = np.zeros(2) if wrench is None else wrench[0]
+                if wrench is None:
+                    self.wrench_timeouts += 1
+                    self.get_logger().warn(f'lockstep: no external wrench within {timeout} s: zero force',
+                                           throttle_duration_sec=1.0)
             self.lockstep_pending = False
             self.lockstep_wait_ns = None
             return True
         self.lockstep_pending = True
         return False
+
+    @staticmethod
+    def _answer(history, want):
+        """The answer to the state stamped `want`, or a newer one (the awaited one was overtaken in a queue)."""
+        if want is None:
+            return None
+        hit = history.get(want)
+        if hit is None:
+            newer = [k for k in history if k >= want]
+            hit = history[min(newer)] if newer else None
+        return hit
 
     def publish_state(self, now_ns):
         stamp = ns_to_stamp(now_ns)
@@ -398,6 +464,8 @@ class ElPlant(DobNode):
         level, message, values = command_health(self.stats, self.rejected, self.cmd_state)
         if self.lockstep:
             values['lockstep_waits'] = self.lockstep_waits
+            if self.use_wrench:
+                values['lockstep_wrench_timeouts'] = self.wrench_timeouts
         return level, message, values
 
 

@@ -55,6 +55,9 @@ PARAMS = [
     Param('state_timeout_s', 0.25, 'a robot state older than this: send zero force (0.25 s: longer than the '
           'host stalls of this machine)', 's', 1e-4, 10.0),
     Param('target_publish_every', 10, 'publish /operator/hand_target every N updates', '', 1, 100000),
+    Param('trigger', 'timer', "'timer': on our own timer, from the newest robot states (wall clock); 'state': "
+          "answer each robot state with its wrench, stamped with that state's stamp (for plants in lockstep, which "
+          "wait for it); time zero is then the master's first state", choices=('timer', 'state')),
 ]
 
 
@@ -108,10 +111,12 @@ class OperatorEnvironment(DobNode):
         self.pub_m = self.create_counted_publisher(WrenchStamped, iface.topic(p['master_prefix'], iface.EXTERNAL_WRENCH), qos)
         self.pub_s = self.create_counted_publisher(WrenchStamped, iface.topic(p['slave_prefix'], iface.EXTERNAL_WRENCH), qos)
         self.pub_target = self.create_counted_publisher(PointStamped, iface.HAND_TARGET, qos)
+        # 'state': every state needs its answer (a lockstep plant waits for it), so none may be dropped.
+        state_qos = latest_only_qos() if p['trigger'] == 'timer' else reliable_qos(8)
         self.create_subscription(JointState, iface.topic(p['master_prefix'], iface.JOINT_STATES), self.on_master,
-                                 latest_only_qos())
+                                 state_qos)
         self.create_subscription(JointState, iface.topic(p['slave_prefix'], iface.JOINT_STATES), self.on_slave,
-                                 latest_only_qos())
+                                 state_qos)
         self.create_subscription(JointState, iface.topic(p['master_prefix'], iface.JOINT_COMMANDS), self.on_command,
                                  latest_only_qos())
         self.wm, self.ws = WrenchStamped(), WrenchStamped()
@@ -123,23 +128,67 @@ class OperatorEnvironment(DobNode):
     activation_wait_s = 10.0
 
     def activate(self):
-        self.timer = self.create_timer(self.p['period'], self.tick)
+        if self.p['trigger'] == 'timer':
+            self.timer = self.create_timer(self.p['period'], self.tick)
 
     def on_master(self, msg):
         self.m_state = msg
+        if self.p['trigger'] == 'state':
+            s = stamp_to_ns(msg.header.stamp)
+            if self.t0_ns is None:
+                self.t0_ns = s      # the plants hold their simulated time until teleoperation starts
+            self.answer(msg, self.master, self.pub_m, self.wm, lambda xv: self.hand_force(xv, (s - self.t0_ns) * 1e-9))
 
     def on_slave(self, msg):
         self.s_state = msg
+        if self.p['trigger'] == 'state':
+            self.answer(msg, self.slave, self.pub_s, self.ws, lambda xv: -self.environment_force(xv))
+
+    def answer(self, msg, arm, pub, out, force):
+        """Lockstep: this state's wrench, stamped with it (zero, counted, for an unusable state)."""
+        start = monotonic_s()
+        self.stats.tick_start(self.now_ns() * 1e-9)
+        xv = self._usable(msg, arm)
+        f = np.zeros(2) if xv is None else force(xv)
+        self.stale += int(xv is None)
+        out.header.stamp = msg.header.stamp
+        out.wrench.force.x, out.wrench.force.y = float(f[0]), float(f[1])
+        pub(out)
+        self.stats.tick_end(monotonic_s() - start)
+
+    def hand_force(self, xv, t):
+        """f_op = f_h* - B_h x' - K_h x with f_h* = M_h x_d'' + B_h x_d' + K_h x_d (the hand's mass is in the
+        master plant). Publishes the hand target every target_publish_every updates."""
+        p = self.p
+        x, v = xv
+        x_d, xd_d, xdd_d = self.path(t)
+        self.updates += 1
+        if self.updates % p['target_publish_every'] == 0:
+            self.target.header.stamp = self.wm.header.stamp
+            self.target.point.x, self.target.point.y = float(x_d[0]), float(x_d[1])
+            self.pub_target(self.target)
+        return p['hand.mass'] * xdd_d + p['hand.damping'] * (xd_d - v) + p['hand.stiffness'] * (x_d - x)
+
+    def environment_force(self, xv):
+        """f_e = f_e* + B_e x_s' + K_e x_s (M_e = 0)."""
+        p = self.p
+        x, v = xv
+        return np.asarray(p['environment.force']) + p['environment.damping'] * v + p['environment.stiffness'] * x
 
     def on_command(self, msg):
-        if self.t0_ns is None:
+        if self.t0_ns is None and self.p['trigger'] == 'timer':
             self.t0_ns = self.now_ns()
             self.get_logger().info('master controller running: the hand path starts now')
 
     def _fresh(self, msg, now_ns, arm):
-        if msg is None or len(msg.position) != 2 or len(msg.velocity) != 2:
+        if msg is None or (now_ns - stamp_to_ns(msg.header.stamp)) * 1e-9 > self.p['state_timeout_s']:
             return None
-        if (now_ns - stamp_to_ns(msg.header.stamp)) * 1e-9 > self.p['state_timeout_s']:
+        return self._usable(msg, arm)
+
+    @staticmethod
+    def _usable(msg, arm):
+        """(x, x') of a finite, right-sized joint state, else None."""
+        if len(msg.position) != 2 or len(msg.velocity) != 2:
             return None
         q, qd = np.asarray(msg.position, dtype=float), np.asarray(msg.velocity, dtype=float)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
@@ -150,33 +199,23 @@ class OperatorEnvironment(DobNode):
         start = monotonic_s()
         now_ns = self.now_ns()
         self.stats.tick_start(now_ns * 1e-9)
-        p = self.p
         m = self._fresh(self.m_state, now_ns, self.master)
         s = self._fresh(self.s_state, now_ns, self.slave)
-        f_op = np.zeros(2)
-        f_env = np.zeros(2)
         t = 0.0 if self.t0_ns is None else (now_ns - self.t0_ns) * 1e-9
-        x_d, xd_d, xdd_d = self.path(t)
-        if m is not None:
-            x, v = m
-            # f_h* - B_h x' - K_h x  with  f_h* = M_h x_d'' + B_h x_d' + K_h x_d
-            f_op = p['hand.mass'] * xdd_d + p['hand.damping'] * (xd_d - v) + p['hand.stiffness'] * (x_d - x)
-        if s is not None:
-            x, v = s
-            f_env = np.asarray(p['environment.force']) + p['environment.damping'] * v + p['environment.stiffness'] * x
-        if m is None or s is None:
-            self.stale += int(self.t0_ns is not None)
         stamp = ns_to_stamp(now_ns)
         self.wm.header.stamp = self.ws.header.stamp = stamp
+        if m is None:
+            f_op = np.zeros(2)
+            self.updates += 1
+        else:
+            f_op = self.hand_force(m, t)
+        f_env = np.zeros(2) if s is None else self.environment_force(s)
+        if m is None or s is None:
+            self.stale += int(self.t0_ns is not None)
         self.wm.wrench.force.x, self.wm.wrench.force.y = float(f_op[0]), float(f_op[1])
         self.ws.wrench.force.x, self.ws.wrench.force.y = float(-f_env[0]), float(-f_env[1])
         self.pub_m(self.wm)
         self.pub_s(self.ws)
-        self.updates += 1
-        if self.updates % p['target_publish_every'] == 0:
-            self.target.header.stamp = stamp
-            self.target.point.x, self.target.point.y = float(x_d[0]), float(x_d[1])
-            self.pub_target(self.target)
         self.stats.tick_end(monotonic_s() - start)
 
     def health(self):

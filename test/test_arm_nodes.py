@@ -480,9 +480,11 @@ def test_plant_lockstep_waits_for_answers_then_times_out(plant_rig):
     answering[0] = True
     n_resume = len(log)
     assert probe.spin_until(lambda: len(log) > n_resume + 200, 5.0), len(log) - n_resume
-    # Simulated time advanced by exactly one step per published state, throughout (waits included).
+    # Simulated time advanced by exactly one step per published state, throughout (waits included), from the
+    # first command on; before it the plant held its start state (the same stamp, repeated until answered).
     stamps = np.array([e[0] for e in log], dtype=np.int64)
-    assert np.all(np.diff(stamps) == step_ns), np.unique(np.diff(stamps))
+    assert np.all(stamps[:rel] == stamps[0]), np.unique(stamps[:rel])
+    assert np.all(np.diff(stamps[rel - 1:]) == step_ns), np.unique(np.diff(stamps[rel - 1:]))
     assert _sigint_and_drain(probe, plant) == 0, plant.output()
     report = exit_report(plant)
     assert report['published'][JS] == len(log)

@@ -242,16 +242,19 @@ def test_ctc_stale_state_watchdog_and_observer_saturation(ctc_rig):
     assert est and max(abs(v) for v in est) <= bound * (1 + 1e-9)
     assert any(abs(v) == pytest.approx(bound, rel=1e-9) for v in est)    # clamped at the bound
 
-    # Stale: stop publishing. The watchdog (every state_timeout_s / 2) sends -D qd of the last sample.
+    # Stale: stop publishing. The watchdog (every state_timeout_s / 2) sends -D qd of the last sample, stamped
+    # with that sample (the command carries the stamp of the state it answers).
     last_sent = sent['stamp_ns']
     n_cmd = len(probe.received[CMD])
+    t_stop = time.monotonic()
 
     def safe_now():
         c, s = _cmd(probe), _cstate(probe)
         return c is not None and c == pytest.approx(SAFE, abs=1e-12) and _all_nan(s)
     assert probe.spin_until(safe_now, 5.0), (_cmd(probe), proc.output())
+    assert time.monotonic() - t_stop < 1.0                                   # 2 x 0.05 s + machine stalls
     first_safe = next(m for m in probe.received[CMD][n_cmd:] if list(m.effort) == pytest.approx(SAFE, abs=1e-12))
-    assert (stamp_to_ns(first_safe.header.stamp) - last_sent) * 1e-9 < 1.0    # 2 x 0.05 s + machine stalls
+    assert stamp_to_ns(first_safe.header.stamp) == last_sent
     k = len(probe.received[CMD])
     assert probe.spin_until(lambda: len(probe.received[CMD]) > k + 5, 5.0)   # the watchdog keeps sending
     assert all(list(m.effort) == pytest.approx(SAFE, abs=1e-12) for m in probe.received[CMD][k:])
@@ -275,8 +278,10 @@ def test_plant_brakes_rejects_bad_commands_and_times_out(tmp_path):
     q0 = [float(v) for v in sec['initial_position']]
     timeout = float(sec['cmd_timeout_s'])
     plant = ElNode(PLANT, probe.context.get_domain_id(), 'phantom_plant',
-                   # clock: wall, so that the plant's stamps can be compared with the probe's send times
-                   params={'step_period': 0.002, 'safe_damping': [0.0], 'clock': 'wall'}, log_dir=tmp_path)
+                   # clock: wall (not in lockstep, as the scenario runs it), so that the plant's stamps can be compared
+                   # with the probe's send times and the command time-out is the wall-clock one
+                   params={'step_period': 0.002, 'safe_damping': [0.0], 'clock': 'wall', 'lockstep': False,
+                           'max_step_s': 0.003, 'sim_duration_s': 0.0}, log_dir=tmp_path)
     sent = {'ns': None}
 
     def cmd(effort):

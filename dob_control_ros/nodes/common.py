@@ -33,6 +33,8 @@ EXIT_BAD_PARAMETER = 2
 # Printed on stdout once a node is constructed (parameters accepted, solver built): the runner
 # starts the next node only after it.
 READY_MARK = '[dob_control_ros] ready:'
+# A plant with sim_duration_s prints this once its simulated time has reached it (the runner then ends the run).
+SIM_DONE_MARK = '[dob_control_ros] simulated duration reached:'
 
 
 def declare_parameters(node, params: Sequence[Param]) -> dict:

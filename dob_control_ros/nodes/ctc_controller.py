@@ -6,7 +6,9 @@ Per tick (control_period, 1 kHz as in the PHANToM experiment):
      non-finite, the wrong size, or older than state_timeout_s;
   2. advance the observer from the previous sample to this one with the torque applied over that
      interval (observer.input: 'measured' = the plant's reported effort, 'commanded' = what we sent);
-  3. tau = clip(tau_n(q, q', q_r, q_r', q_r'') - tau_hat) and publish it with the state's stamp.
+  3. tau = clip(tau_n(q, q', q_r, q_r', q_r'') - tau_hat) and publish it with the stamp of the state it answers
+     (a lockstep plant pairs answers with states by it; a watchdog tick repeats the last stamp, which such a
+     plant ignores). The tick time is when the command arrives (the recorder's receive time).
 The reference is a sum of sinusoids per joint, timed from the first valid state sample.
 """
 import math
@@ -57,7 +59,9 @@ class CtcController(StateTriggeredController):
         qos = reliable_qos(latched_depth(p['control_period']), latched_history=True)
         self.pub_cmd = self.create_counted_publisher(JointState, iface.topic(pre, iface.JOINT_COMMANDS), qos)
         self.pub_state = self.create_counted_publisher(JointTrajectory, iface.topic(pre, iface.CONTROLLER_STATE), qos)
-        self.create_subscription(JointState, iface.topic(pre, iface.JOINT_STATES), self.on_state, latest_only_qos())
+        # depth 1: act on the newest state; 2 with a lockstep plant, which waits for the answer to every state.
+        self.create_subscription(JointState, iface.topic(pre, iface.JOINT_STATES), self.on_state,
+                                 latest_only_qos() if p['state_queue_depth'] == 1 else reliable_qos(p['state_queue_depth']))
         self.cmd_msg = JointState(name=self.names)
         self.state_msg = JointTrajectory(joint_names=self.names)
         self.state_pt = JointTrajectoryPoint()
@@ -140,7 +144,7 @@ class CtcController(StateTriggeredController):
             self.clamped += int(clamped)
         self.last_cmd = tau
         self.saturated_ticks += int(why is None and self.observer.saturated)
-        self.cmd_msg.header.stamp = ns_to_stamp(now_ns)
+        self.cmd_msg.header.stamp = msg.header.stamp
         self.cmd_msg.effort = [float(v) for v in tau]
         self.pub_cmd(self.cmd_msg)
         self.state_msg.header.stamp = ns_to_stamp(stamp_ns)

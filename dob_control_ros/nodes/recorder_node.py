@@ -15,7 +15,7 @@ Parameters:
 
 QoS: the subscription adapts to the publishers present when it is created, as rosbag2 does:
 RELIABLE if every publisher is reliable (else BEST_EFFORT), TRANSIENT_LOCAL if every publisher is
-transient-local (else VOLATILE), KEEP_LAST depth 1000. A fixed TRANSIENT_LOCAL request would not
+transient-local (else VOLATILE), KEEP_LAST depth 10000. A fixed TRANSIENT_LOCAL request would not
 match volatile publishers at all (DDS requires offered durability >= requested), and a fixed
 RELIABLE one would not match best-effort publishers. If a publisher offering less appears later,
 the subscription is re-created with the weaker QoS; the old one is kept until the new one has
@@ -47,7 +47,9 @@ from dob_control_ros.nodes.common import Param, ParameterError, declare_paramete
 
 DISCOVERY_PERIOD_S = 0.5
 DIAGNOSTICS_PERIOD_S = 1.0
-SUBSCRIPTION_DEPTH = 1000
+# 5 s of a 2 kHz topic: the reader queue must outlast a stall of the recorder (a 0.2-0.5 s stall with the machine
+# loaded lost 734 of 16000 arm joint states at depth 1000, i.e. 0.5 s).
+SUBSCRIPTION_DEPTH = 10000
 # Re-subscription hand-over: the old subscription is kept until the new one has matched every
 # publisher plus HANDOVER_GRACE_S (the subscription sees a match before the publisher side does,
 # and until then the publisher still sends only to the old one), at most HANDOVER_MAX_S.

@@ -1,14 +1,23 @@
 """One side (master or slave) of the NDOB 4-channel bilateral teleoperation (seed 003, eqs. 61-62 and
 69-70): controllers/teleop.py does the work, this node moves messages.
 
-Per tick (control_period):
+Per tick (control_period; trigger: timer):
   1. the newest own joint state with its acceleration (P/joint_states + P/sim_truth of the same stamp),
      the other side's channel (x, x', x''), f_h (master's sensed wrench) and f_e (minus the slave's);
      anything non-finite or older than state_timeout_s: safe torque -D q' and a diagnostic ERROR;
   2. advance the NDOB with this sample (the torque applied over the interval that ended at it, from the
      plant's reported effort), then compute f = (61) or (62), tau = J^T f;
   3. publish the command (stamp = our clock), our channel and the estimate (stamp = the sample's).
+
+With trigger: state (plants in lockstep on one simulated time base) the same step runs once per own state
+sample k, as soon as the other side's channel and force of sample k-1 are there (the held start state: of
+that state): a fixed one-period channel delay instead of whatever arrived last, so the run no longer depends
+on the machine's timing. Our channel of sample k goes out as soon as sample k is complete (it depends on our
+state only), the command carries the state's stamp (the lockstep plant pairs it by that), and a watchdog
+reports (diagnostics ERROR) when no step could run for state_timeout_s; the plant itself applies the safe
+torque when an answer does not come.
 """
+import copy
 import math
 
 import numpy as np
@@ -71,12 +80,20 @@ class TeleopController(DobNode):
         self.pub_cmd = self.create_counted_publisher(JointState, iface.topic(pre, iface.JOINT_COMMANDS), qos)
         self.pub_channel = self.create_counted_publisher(MultiDOFJointTrajectory, iface.topic(pre, iface.CHANNEL), qos)
         self.pub_est = self.create_counted_publisher(WrenchStamped, iface.topic(pre, iface.ESTIMATE), qos)
-        sub_qos = latest_only_qos()
+        # trigger: state steps on every sample and pairs the other side's messages by stamp: none may be dropped.
+        # The other side's channel and force come from our own nodes (transient-local publishers): a subscription
+        # matched late still gets their start state, which the other side sends only until its plant starts.
+        # Our own plant's topics stay volatile (any plant matches): its held start state repeats until answered.
+        sub_qos = reliable_qos(8) if p['trigger'] == 'state' else latest_only_qos()
+        other_qos = reliable_qos(8, latched_history=True) if p['trigger'] == 'state' else latest_only_qos()
         self.create_subscription(JointState, iface.topic(pre, iface.JOINT_STATES), self.on_state, sub_qos)
         self.create_subscription(JointTrajectory, iface.topic(pre, iface.SIM_TRUTH), self.on_truth, sub_qos)
-        self.create_subscription(MultiDOFJointTrajectory, iface.topic(other, iface.CHANNEL), self.on_channel, sub_qos)
-        self.create_subscription(WrenchStamped, iface.topic(p['master_prefix'], iface.SENSED_WRENCH), self.on_fh, sub_qos)
-        self.create_subscription(WrenchStamped, iface.topic(p['slave_prefix'], iface.SENSED_WRENCH), self.on_fe, sub_qos)
+        self.create_subscription(MultiDOFJointTrajectory, iface.topic(other, iface.CHANNEL), self.on_channel, other_qos)
+        own_is_master = p['role'] == 'master'
+        self.create_subscription(WrenchStamped, iface.topic(p['master_prefix'], iface.SENSED_WRENCH), self.on_fh,
+                                 sub_qos if own_is_master else other_qos)
+        self.create_subscription(WrenchStamped, iface.topic(p['slave_prefix'], iface.SENSED_WRENCH), self.on_fe,
+                                 other_qos if own_is_master else sub_qos)
         self.cmd_msg = JointState(name=self.names)
         self.chan_msg = MultiDOFJointTrajectory(joint_names=['end_effector'])
         self.chan_pt = MultiDOFJointTrajectoryPoint(transforms=[Transform()], velocities=[Twist()],
@@ -84,19 +101,35 @@ class TeleopController(DobNode):
         self.chan_msg.points = [self.chan_pt]
         self.est_msg = WrenchStamped()
         self.est_msg.header.frame_id = 'base'
+        self.state_mode = p['trigger'] == 'state'
+        self.other_channel = {}         # trigger: state: stamp -> the other side's channel / force message
+        self.other_wrench = {}
+        self.done_ns = None             # trigger: state: the last own sample stepped
+        self.start_answer = None        # ... our command answering the held start state (sent again while held)
+        self.start_ns = None            # ... the first own sample (the plants' held start, shared)
+        self.channel_sent_ns = None
+        self.last_step_wall_ns = None
+        self.period_ns = int(round(p['control_period'] * 1e9))
         self.get_logger().info(f"{p['role']} controller up: observer {'on' if p['observer.enabled'] else 'off'}, "
-                               f"period {p['control_period']} s, signal filter {p['signal_filter_hz']} Hz")
+                               f"period {p['control_period']} s, signal filter {p['signal_filter_hz']} Hz, "
+                               f"trigger {p['trigger']}")
 
     # ---------------------------------------------------------------- inputs
     activation_wait_s = 10.0
 
     def activate(self):
-        self.timer = self.create_timer(self.p['control_period'], self.tick)
+        if self.state_mode:
+            self.timer = self.create_timer(0.5 * self.p['state_timeout_s'], self.watchdog)
+        else:
+            self.timer = self.create_timer(self.p['control_period'], self.tick)
 
     # The joint state and its acceleration (sim_truth) arrive as two messages: keep a few of each and
     # use the newest stamp that has both.
     def on_state(self, msg):
         s = stamp_to_ns(msg.header.stamp)
+        if self.state_mode and s == self.start_ns and self.start_answer is not None:
+            # The plant still holds its start state: our answer to it may have been lost to a late match.
+            self.pub_cmd(self.start_answer)
         self.js_by_stamp[s] = msg
         if len(self.js_by_stamp) > 8:
             del self.js_by_stamp[min(self.js_by_stamp)]
@@ -109,6 +142,9 @@ class TeleopController(DobNode):
         self._pair()
 
     def _pair(self):
+        if self.state_mode:
+            self._step_ready_samples()
+            return
         both = set(self.js_by_stamp).intersection(self.truth).intersection(self.own_wrench)
         if both:
             s = max(both)
@@ -128,19 +164,81 @@ class TeleopController(DobNode):
 
     def on_channel(self, msg):
         self.channel = msg
+        if self.state_mode:
+            self._keep(self.other_channel, msg)
 
     def on_fh(self, msg):
         if self.p['role'] == 'master':
             self._own_wrench(msg)
         else:
             self.f_h = msg
+            if self.state_mode:
+                self._keep(self.other_wrench, msg)
 
     def on_fe(self, msg):
         if self.p['role'] == 'slave':
             self._own_wrench(msg)
         else:
             self.f_e = msg
+            if self.state_mode:
+                self._keep(self.other_wrench, msg)
 
+    def _keep(self, by_stamp, msg):
+        by_stamp[stamp_to_ns(msg.header.stamp)] = msg
+        if len(by_stamp) > 8:
+            del by_stamp[min(by_stamp)]
+        self._step_ready_samples()
+
+    # ---------------------------------------------------------------- trigger: state
+    def _step_ready_samples(self):
+        """Step every own sample, oldest first, whose inputs are all there (see the module doc)."""
+        while self.active_state_mode:
+            ready = sorted(s for s in set(self.js_by_stamp).intersection(self.truth).intersection(self.own_wrench)
+                           if self.done_ns is None or s > self.done_ns)
+            if not ready:
+                return
+            s = ready[0]
+            if self.start_ns is None:
+                self.start_ns = s
+            self.js = self.js_by_stamp[s]
+            if s != self.channel_sent_ns or s == self.start_ns:
+                # Once per sample; the held start state's again each time it comes (the plant repeats it while
+                # braked): the other side may not have been listening yet.
+                self.channel_sent_ns = None
+                self.publish_own_channel(None)
+            other = s - self.period_ns if s > self.start_ns else s
+            ch, fo = self.other_channel.get(other), self.other_wrench.get(other)
+            if ch is None or fo is None:
+                return                                  # wait for the other side's sample k-1
+            own = self.own_wrench[s]
+            fh, fe = (own, fo) if self.p['role'] == 'master' else (fo, own)
+            now_ns = self.now_ns()
+            start = monotonic_s()
+            self.stats.tick_start(now_ns * 1e-9)
+            why, v = self._values(self.js, self.truth[s], ch, fh, fe)
+            self.done_ns = s
+            self.last_step_wall_ns = now_ns
+            self._step(why, v, s)
+            if s == self.start_ns and self.input_state != 'waiting':
+                self.start_answer = copy.deepcopy(self.cmd_msg)
+            self.stats.tick_end(monotonic_s() - start)
+
+    @property
+    def active_state_mode(self):
+        return self.state_mode and getattr(self, 'timer', None) is not None
+
+    def watchdog(self):
+        """trigger: state: report (not act: the lockstep plant applies the safe torque itself) when no step could
+        run for state_timeout_s after the first one."""
+        if self.last_step_wall_ns is None:
+            return
+        if (self.now_ns() - self.last_step_wall_ns) * 1e-9 > self.p['state_timeout_s'] and self.input_state != 'stale':
+            self.rejected['stale'] += 1
+            self.input_state = 'stale'
+            self.get_logger().error('no complete input (own state, other side\'s channel and force) for '
+                                    f"{self.p['state_timeout_s']} s", throttle_duration_sec=1.0)
+
+    # ---------------------------------------------------------------- inputs
     def _inputs(self, now_ns):
         """(why, values): why None when everything is fresh and finite."""
         js, ch, fh, fe = self.js, self.channel, self.f_h, self.f_e
@@ -150,6 +248,18 @@ class TeleopController(DobNode):
         acc = self.truth.get(s)
         if acc is None:
             return 'missing', None
+        why, v = self._values(js, acc, ch, fh, fe)
+        if why is not None:
+            return why, v
+        timeout = self.p['state_timeout_s']
+        for m in (js, ch, fh, fe):
+            if (now_ns - stamp_to_ns(m.header.stamp)) * 1e-9 > timeout:
+                return 'stale', v
+        return None, v
+
+    def _values(self, js, acc, ch, fh, fe):
+        """(why, values) of one sample's messages: why 'size' or 'nan' for unusable ones, else None."""
+        s = stamp_to_ns(js.header.stamp)
         if len(js.position) != self.n or len(js.velocity) != self.n or len(js.effort) != self.n or len(acc) != self.n:
             return 'size', None
         if not ch.points or not ch.points[0].transforms or not ch.points[0].velocities or not ch.points[0].accelerations:
@@ -167,18 +277,20 @@ class TeleopController(DobNode):
         }
         if not all(np.all(np.isfinite(x)) for k, x in v.items() if k != 'stamp'):
             return 'nan', v
-        timeout = self.p['state_timeout_s']
-        for m in (js, ch, fh, fe):
-            if (now_ns - stamp_to_ns(m.header.stamp)) * 1e-9 > timeout:
-                return 'stale', v
         return None, v
 
     # ---------------------------------------------------------------- loop
     def tick(self):
+        """trigger: timer: one step with the newest inputs; the command is stamped with our clock."""
         start = monotonic_s()
         now_ns = self.now_ns()
         self.stats.tick_start(now_ns * 1e-9)
         why, v = self._inputs(now_ns)
+        self._step(why, v, now_ns)
+        self.stats.tick_end(monotonic_s() - start)
+
+    def _step(self, why, v, cmd_stamp_ns):
+        """Control law (or the safe torque) for one sample's inputs; publishes the command, estimate, channel."""
         side = self.side
         f_hat = np.full(self.n, math.nan)
         if why is not None:
@@ -189,12 +301,11 @@ class TeleopController(DobNode):
             self.input_state = why if not (why == 'missing' and self.input_state == 'waiting') else 'waiting'
             qd = v['qd'] if v is not None and np.all(np.isfinite(v['qd'])) else np.zeros(self.n)
             tau = damping_torque(qd, self.damping, side.torque_limit)
-            if self.js is not None:
-                self.publish_own_channel(now_ns)
+            if self.js is not None and not self.state_mode:
+                self.publish_own_channel(cmd_stamp_ns)
             if self.input_state == 'waiting':
                 # Not controlling yet: send nothing, so the plant keeps its brakes on (an inactive
                 # ros2_control controller does not write commands either).
-                self.stats.tick_end(monotonic_s() - start)
                 return
         else:
             self.input_state = 'ok'
@@ -225,17 +336,17 @@ class TeleopController(DobNode):
                 f_hat = np.full(self.n, math.nan)
             self.saturated_ticks += int(side.saturated)
             self.publish_channel(s, x, xd, xdd)
-        self.cmd_msg.header.stamp = ns_to_stamp(now_ns)
+        self.cmd_msg.header.stamp = ns_to_stamp(cmd_stamp_ns)
         self.cmd_msg.effort = [float(t) for t in tau]
         self.pub_cmd(self.cmd_msg)
         self.est_msg.header.stamp = self.js.header.stamp
         self.est_msg.wrench.force.x, self.est_msg.wrench.force.y = float(f_hat[0]), float(f_hat[1])
         self.pub_est(self.est_msg)
-        self.stats.tick_end(monotonic_s() - start)
 
     def publish_own_channel(self, now_ns):
-        """While the other side is not (yet) usable, still send our own end-effector state: each side
-        needs the other's channel before it can control (otherwise neither would ever start)."""
+        """Send our own end-effector state from the newest sample even while we cannot control: each side
+        needs the other's channel before it can (otherwise neither would ever start). now_ns None: no staleness
+        test (trigger: state, where the sample has just arrived)."""
         js = self.js
         s = stamp_to_ns(js.header.stamp)
         acc = self.truth.get(s)
@@ -244,11 +355,14 @@ class TeleopController(DobNode):
         q, qd, qdd = (np.asarray(a, dtype=float) for a in (js.position, js.velocity, acc))
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and np.all(np.isfinite(qdd))):
             return
-        if (now_ns - s) * 1e-9 > self.p['state_timeout_s']:
+        if now_ns is not None and (now_ns - s) * 1e-9 > self.p['state_timeout_s']:
             return
         self.publish_channel(s, *self.side.cartesian_state(q, qd, qdd))
 
     def publish_channel(self, stamp_ns, x, xd, xdd):
+        if self.state_mode and stamp_ns == self.channel_sent_ns:
+            return                                       # sent when the sample was complete
+        self.channel_sent_ns = stamp_ns
         m, pt = self.chan_msg, self.chan_pt
         m.header.stamp = ns_to_stamp(stamp_ns)
         pt.transforms[0].translation.x, pt.transforms[0].translation.y = float(x[0]), float(x[1])
