@@ -26,7 +26,7 @@ from pathlib import Path
 
 import yaml
 
-from dob_control_ros.nodes.common import READY_MARK
+from dob_control_ros.nodes.common import READY_MARK, SIM_DONE_MARK
 from dob_control_ros.wmr_interface import TOPIC_TYPES
 
 PACKAGE = 'dob_control_ros'
@@ -154,8 +154,15 @@ class Proc:
 
     def ready(self):
         """The node printed its ready line (nodes/common.py run_node)."""
+        return self._printed(READY_MARK)
+
+    def sim_done(self):
+        """A plant with sim_duration_s printed that its simulated time reached it."""
+        return self._printed(SIM_DONE_MARK)
+
+    def _printed(self, mark):
         try:
-            return READY_MARK in Path(self.log_path).read_text()
+            return mark in Path(self.log_path).read_text()
         except OSError:
             return False
 
@@ -205,9 +212,19 @@ def _on_signal(signum, frame):
     raise Interrupted()
 
 
+def sim_duration_nodes(params):
+    """The node sections with a simulated duration (plants with sim_duration_s > 0): the run ends once they all
+    reached it (duration_s is then the wall-clock cap)."""
+    return [n for n, sec in params.items() if n != RUNNER_SECTION and isinstance(sec, dict)
+            and float((sec.get('ros__parameters') or {}).get('sim_duration_s', 0.0) or 0.0) > 0.0]
+
+
 def run_scenario(name, duration=None, bags_dir=None, plots=True, domain_id=None, quiet=False,
-                 overrides=None):
-    """Run one scenario end to end; returns the report dict (also written to <run_dir>/report.json)."""
+                 overrides=None, sim_duration=None):
+    """Run one scenario end to end; returns the report dict (also written to <run_dir>/report.json).
+
+    duration: wall-clock seconds (the cap, for scenarios whose plants have a simulated duration); sim_duration:
+    the simulated seconds for every node section that declares sim_duration_s."""
     from dob_control_ros.bag.checks import run_checks
 
     params = load_scenario(name)
@@ -218,6 +235,12 @@ def run_scenario(name, duration=None, bags_dir=None, plots=True, domain_id=None,
     if duration is not None:
         runner['duration_s'] = float(duration)
     duration = float(runner['duration_s'])
+    sim_nodes = sim_duration_nodes(params)
+    if sim_duration is not None:
+        if not sim_nodes:
+            raise SystemExit(f'scenario {scenario}: no node has a simulated duration (sim_duration_s)')
+        for n in sim_nodes:
+            params[n]['ros__parameters']['sim_duration_s'] = float(sim_duration)
     stamp = datetime.datetime.now().strftime('%Y%m%d_%H%M%S')
     bags_dir = Path(bags_dir) if bags_dir else repo_bags_dir()
     run_dir = bags_dir / f'{scenario}_{stamp}'
@@ -235,7 +258,10 @@ def run_scenario(name, duration=None, bags_dir=None, plots=True, domain_id=None,
     nodes = list(runner['nodes'])
     topics = list(runner.get('record_topics', DEFAULT_RECORD_TOPICS))
     say(f'scenario {scenario}: {runner.get("description", "")}')
-    say(f'  run folder {run_dir}  (ROS_DOMAIN_ID={domain_id}, {duration:g} s)')
+    sim_s = {float(params[n]['ros__parameters']['sim_duration_s']) for n in sim_nodes}
+    say(f'  run folder {run_dir}  (ROS_DOMAIN_ID={domain_id}, '
+        + (f'{duration:g} s)' if not sim_nodes else f"{'/'.join(f'{v:g}' for v in sorted(sim_s))} s simulated, "
+           f'at most {duration:g} s)'))
 
     old_int = signal.signal(signal.SIGINT, _on_signal)
     old_term = signal.signal(signal.SIGTERM, _on_signal)
@@ -301,6 +327,9 @@ def run_scenario(name, duration=None, bags_dir=None, plots=True, domain_id=None,
                     break
             if elapsed >= duration:
                 break
+            waiting = [p for p in procs if p.name in sim_nodes]
+            if waiting and all(p.sim_done() for p in waiting):
+                break
             if elapsed - last_print >= (1.0 if sys.stdout.isatty() else 5.0):
                 last_print = elapsed
                 line = (f'  t = {elapsed:5.1f} / {duration:g} s | nodes alive {len(alive)}/{len(procs)}'
@@ -343,7 +372,10 @@ def run_scenario(name, duration=None, bags_dir=None, plots=True, domain_id=None,
     # What only the runner knows goes to runner_metrics.json, which run_checks merges, so a later
     # `offline_check <run_dir>` gives the same verdict as this run.
     extra = {'dropped_messages': sum(dropped.values()), 'node_failures': len(failures),
-             'recorder_exit_code': rec_code}
+             'recorder_exit_code': rec_code,
+             # 1: every plant with a simulated duration reached it (0: the wall-clock cap or a stop came first)
+             'sim_duration_reached': (int(all(p.sim_done() for p in procs if p.name in sim_nodes))
+                                      if sim_nodes else None)}
     with open(run_dir / 'runner_metrics.json', 'w') as f:
         json.dump(extra, f)
     report = run_checks(run_dir, plots=plots)
@@ -381,9 +413,12 @@ def fmt(v):
 
 def print_summary(report, run_dir):
     print(f"\n{'check':<40} {'value':>12} {'':2} {'threshold':>10}  result")
-    for c in report['checks']:
-        print(f"{c['name']:<40} {fmt(c['value']):>12} {c['op']:2} {fmt(c['threshold']):>10}  "
-              f"{'PASS' if c['passed'] else 'FAIL'}")
+    for section, title in (('checks', None), ('timing_checks', 'timing (wall clock: reported, not part of the verdict)')):
+        if title and report.get(section):
+            print(title)
+        for c in report.get(section, []):
+            print(f"{c['name']:<40} {fmt(c['value']):>12} {c['op']:2} {fmt(c['threshold']):>10}  "
+                  f"{'PASS' if c['passed'] else 'FAIL'}")
     for name, info in report.get('node_failures', {}).items():
         print(f'\nnode {name} exited with code {info["exit_code"]}; log tail:\n{info["log_tail"]}')
     m = report.get('metrics', {})
@@ -397,7 +432,9 @@ def print_summary(report, run_dir):
                ('on time', 'control_on_time_fraction', 1.0)]
     print('\n' + ' | '.join(f'{label} {fmt(m[k] * scale) if isinstance(m.get(k), (int, float)) else "-"}'
                             for label, k, scale in key))
-    print(f"\n{'PASSED' if report['passed'] else 'FAILED'}: {report.get('scenario')}")
+    timing = ('' if not report.get('timing_checks') else
+              '  (timing met)' if report.get('timing_passed') else '  (timing missed: see above)')
+    print(f"\n{'PASSED' if report['passed'] else 'FAILED'}: {report.get('scenario')}{timing}")
     print(f'  bag     {run_dir}')
     print(f'  report  {run_dir / "report.json"}')
     if report.get('plots'):
@@ -409,7 +446,7 @@ SUITE_COLUMNS = [('tracking_rms_m', 'RMS pos. err. [m]'), ('estimation_rms_ratio
                  ('solve_time_p99_s', 'solve p99 [ms]'), ('feasibility_active_fraction', 'feas. active')]
 
 
-def run_suite(names=None, duration=None, bags_dir=None, plots=True):
+def run_suite(names=None, duration=None, bags_dir=None, plots=True, sim_duration=None):
     """Run scenarios (all, or the given names / shell patterns like 'el_phantom_*') and tabulate."""
     known = [n for n, _ in list_scenarios()]
     if names:
@@ -422,16 +459,18 @@ def run_suite(names=None, duration=None, bags_dir=None, plots=True):
         names = known
     reports = {}
     for name in names:
-        reports[name] = run_scenario(name, duration=duration, bags_dir=bags_dir, plots=plots)
+        has_sim = bool(sim_duration_nodes(load_scenario(name)))
+        reports[name] = run_scenario(name, duration=duration, bags_dir=bags_dir, plots=plots,
+                                     sim_duration=sim_duration if has_sim else None)
     comparisons = compare_reports(reports)
     rows = []
     from dob_control_ros.bag.arm_checks import arm_table
-    from dob_control_ros.bag.el_checks import _system, phantom_tables, teleop_table
+    from dob_control_ros.bag.el_checks import _system, phantom_tables, teleop_table, verdict_cell
     for name, rep in reports.items():
         if _system(rep) != 'wmr':
             continue
         m = rep['metrics']
-        row = {'scenario': name, 'passed': rep['passed']}
+        row = {'scenario': name, 'passed': rep['passed'], 'verdict': verdict_cell(rep)}
         for key, _ in SUITE_COLUMNS:
             row[key] = m.get(key)
         row['improvement_vs_baseline'] = comparisons.get(name, {}).get('value')
@@ -519,7 +558,7 @@ def suite_markdown(rows, comparisons):
         c = comparisons.get(r['scenario'])
         cells.append('-' if not c else f"{fmt(c['value'])}x (need >= {fmt(c.get('threshold'))}x)"
                      f" {'PASS' if c['passed'] else 'FAIL'}")
-        cells.append('PASS' if r['passed'] else 'FAIL')
+        cells.append(r.get('verdict', 'PASS' if r['passed'] else 'FAIL'))
         lines.append('| ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines) + '\n'
 
@@ -533,7 +572,10 @@ def main(argv=None):
     s = sub.add_parser('suite', help='run several scenarios and compare them')
     s.add_argument('scenarios', nargs='*')
     for p in (r, s):
-        p.add_argument('--duration', type=float, help='override the scenario duration [s]')
+        p.add_argument('--duration', type=float, help='override the scenario duration [s] (wall clock; the cap '
+                                                        'for scenarios with a simulated duration)')
+        p.add_argument('--sim-duration', type=float, help='simulated duration [s] of scenarios whose plants '
+                                                           'declare one (sim_duration_s)')
         p.add_argument('--bags-dir', help='where run folders go (default: bags/)')
         p.add_argument('--no-plots', action='store_true')
     r.add_argument('--domain-id', type=int)
@@ -544,9 +586,9 @@ def main(argv=None):
             print(f'{name:<36} {desc}')
         return 0
     if a.cmd == 'run':
-        rep = run_scenario(a.scenario, a.duration, a.bags_dir, not a.no_plots, a.domain_id)
+        rep = run_scenario(a.scenario, a.duration, a.bags_dir, not a.no_plots, a.domain_id, sim_duration=a.sim_duration)
         return 0 if rep['passed'] else 1
-    ok, _, _ = run_suite(a.scenarios, a.duration, a.bags_dir, not a.no_plots)
+    ok, _, _ = run_suite(a.scenarios, a.duration, a.bags_dir, not a.no_plots, sim_duration=a.sim_duration)
     return 0 if ok else 1
 
 

@@ -301,6 +301,17 @@ def test_tracking_known_offset(dob1_run):
     assert m['tracking_samples'] == N_TICKS and m['tracking_excluded_samples'] == 0
 
 
+def test_absolute_window_start_wins_over_the_fraction(tmp_path):
+    """window_start_s: the same window start at any run length (the offset is 0.1 m before half the run and
+    0.3 m after, so a window from 1 s mixes both)."""
+    truth = make_run(tmp_path / 'w', 'dob1', checks_cfg={'window_start_fraction': 0.5, 'window_start_s': 1.0})
+    m = checks.compute_wmr_metrics(tmp_path / 'w')
+    assert m['window_start_s'] == 1.0
+    inside = truth['offsets'][truth['t'] >= 1.0]
+    assert 0 < np.sum(inside == 0.1) < inside.size
+    assert m['tracking_rms_m'] == pytest.approx(math.sqrt(np.mean(inside ** 2)), abs=1e-9)
+
+
 def test_estimation_known_error(dob1_run):
     _, truth, m = dob1_run
     assert m['estimation_unmatched_stamps'] == 0
@@ -313,12 +324,23 @@ def test_estimation_known_error(dob1_run):
 
 
 def test_estimation_interpolates_unmatched_stamps(tmp_path):
-    make_run(tmp_path / 'shifted', 'dob1', true_stamp_shift_ns=1_000_000)
+    shift = 1_000_000
+    truth = make_run(tmp_path / 'shifted', 'dob1', true_stamp_shift_ns=shift)
     m = checks.compute_wmr_metrics(tmp_path / 'shifted')
     # every estimate stamp misses the true stamps by 1 ms; the first one precedes them all
     assert m['estimation_excluded_samples'] == 1
     assert m['estimation_unmatched_stamps'] == N_TICKS - len(NONE_TICKS) - 1
-    assert m['estimation_rms'] is not None and math.isfinite(m['estimation_rms'])
+    # The true disturbance at an estimate stamp s_k lies between true samples k-1 and k (stamps
+    # s_{k-1} + 1 ms and s_k + 1 ms), linearly interpolated: computed here by hand, sample by sample.
+    t_ns, d_true = truth['odom_ns'], truth['d_true']
+    errs = []
+    for k in sorted(truth['d_hat'])[1:]:
+        frac = (t_ns[k] - (t_ns[k - 1] + shift)) / (t_ns[k] - t_ns[k - 1])
+        d = d_true[k - 1] + frac * (d_true[k] - d_true[k - 1])
+        if (t_ns[k] - T0) * 1e-9 >= truth['w0']:
+            errs.append(d - truth['d_hat'][k])
+    assert len(errs) > 30
+    assert m['estimation_rms'] == pytest.approx(math.sqrt(np.mean(np.square(errs))), rel=1e-12)
 
 
 def test_estimation_with_no_observer_is_scored_against_zero(tmp_path):
@@ -346,6 +368,7 @@ def test_mpc_status_metrics(dob1_run):
     assert m['solver_failures'] == 1
     assert m['fallbacks'] == {'bad_input': 2, 'relaxed': 1, 'shifted_plan': 1, 'stop': 0}
     assert m['fallback_total'] == 4
+    assert m['fallback_stop_fraction'] == 0.0
     res = checks.evaluate(m, {'max_fallbacks.stop': 0, 'max_fallbacks.relaxed': 0})
     assert [r['passed'] for r in res] == [True, False]
     assert m['input_rejections'] == 2
@@ -354,6 +377,34 @@ def test_mpc_status_metrics(dob1_run):
     assert m['feasibility_active_fraction'] == pytest.approx((N_TICKS - FEAS_FROM) / N_TICKS)
     expect_first = (truth['cmd_ns'][FEAS_FROM] - T0) * 1e-9
     assert m['feasibility_first_active_s'] == pytest.approx(expect_first, abs=1e-12)
+
+
+def test_input_rejections_at_start_are_counted_apart(tmp_path):
+    """The controller starts before the plant and the leader: its 'missing' ticks before the first good one
+    are the start-up wait, counted apart (and any other reason there is counted too); a rejection after the
+    first good tick is a failure of the run. A 'stop' tick counts among the ticks with good input."""
+    reasons = ['missing', 'leader_missing', 'missing', 'stale', '', '', '', 'nan', '', '']
+    msgs = []
+    for k, why in enumerate(reasons):
+        ns = T0 + k * DT_NS
+        msgs.append((wi.ROBOT_ODOM, ns + 500, odom_msg(ns, 0.0, 0.0, 0.0)))
+        values = {key: '0' for key in wi.MPC_STATUS_KEYS}
+        values.update({'tick': k, 'input_ok': 'false' if why else 'true', 'input_error': why,
+                       'fallback': 'bad_input' if why else ('stop' if k == 9 else 'none'),
+                       'success': 'false' if why or k == 9 else 'true'})
+        msgs.append((wi.MPC_STATUS, ns + 1000, status_msg(ns, values)))
+    run = tmp_path / 'start'
+    write_bag(run, msgs)
+    with open(run / 'params.yaml', 'w') as f:
+        yaml.safe_dump({'scenario_runner': {'ros__parameters': {'checks': {}}},
+                        'drmpc_controller': {'ros__parameters': {'control_period': 0.05}}}, f)
+    m = checks.compute_wmr_metrics(run)
+    assert m['input_rejections'] == 1                        # tick 7
+    assert m['input_rejections_at_start'] == 4 and m['input_rejections_at_start_not_missing'] == 1
+    assert m['input_wait_at_start_s'] == pytest.approx(4 * DT_NS * 1e-9, abs=1e-12)
+    assert m['fallbacks']['stop'] == 1 and m['fallback_stop_fraction'] == pytest.approx(1 / 5)   # of 5 good ticks
+    # the metrics window (second half: t >= 0.225 s) holds the good ticks 5, 6, 8 and 9
+    assert m['fallback_stop_fraction_window'] == pytest.approx(1 / 4)
 
 
 def test_loop_timing_from_chosen_stamps(dob1_run):
@@ -517,6 +568,20 @@ def test_plots_written(dob1_run, tmp_path):
     for p in report['plots']:
         assert _is_png(d / p), p
     assert not [n for n in report['notes'] if n.startswith('plots failed')]
+
+
+def test_plotted_check_window_ends_with_the_metrics_window(dob1_run):
+    """The shaded window is the metrics window: it ends at the controller's last command (window_end_s), not
+    at the last sample drawn (the plant coasts on after the controller stopped)."""
+    d, _, m = dob1_run
+    params, msgs = checks._load(d)
+    _, series = checks._compute(params, msgs)
+    assert series['window_end_s'] == pytest.approx(m['window_end_s'], abs=1e-12)
+    t = np.linspace(0.0, 10.0, 101)
+    assert plots.window_span(5.0, t, 8.0) == (5.0, 8.0)          # the samples go on to 10 s
+    assert plots.window_span(5.0, t, 12.0) == (5.0, 10.0)
+    assert plots.window_span(5.0, t) == (5.0, 10.0)
+    assert plots.window_span(None, t, 8.0) is None and plots.window_span(5.0, [], 8.0) is None
 
 
 def test_plot_functions_take_arrays_and_survive_empty_input(tmp_path):

@@ -53,7 +53,8 @@ def _ns(rows, idx, which):
 
 
 def compute_arm(run_dir, params, msgs, cfg):
-    from dob_control_ros.bag.el_checks import flat_params, message_counts, timing
+    from dob_control_ros.bag.el_checks import (applied_vs_commanded, flat_params, message_counts, plant_diagnostics,
+                                              timing)
     robot = cfg.get('robot', 'arm_plant')
     ctrl = cfg.get('controller', 'arm_controller')
     pp = flat_params(params, robot, PLANT_PARAMS)
@@ -172,58 +173,13 @@ def compute_arm(run_dir, params, msgs, cfg):
         m['message_count_' + topic_name.lstrip('/').replace('/', '_')] = c
     m.update(replay(cp, rows, idx, state_ns, js))
     if js_msgs:
-        m.update(applied_vs_commanded(js_msgs, rows, idx, state_ns, status))
+        m.update(applied_vs_commanded(js_msgs, {int(state_ns[i]): rows[i, idx['tau']] for i in np.flatnonzero(status >= 0)}))
     m.update(plant_diagnostics(msgs, robot, int(tick_ns[-1])))
     series = {'kind': 'arm_cnric', 'names': names, 't': t, 'q_r': q_r, 'q_d': q_d, 'q_n': q_n, 'e_nr': e_nr,
               'tau_a': tau_a, 'gtmu': gtmu, 'lam': lam, 'phi': phi, 'mode': mode, 'window_start_s': w0,
               'contact_t': series_contact[0], 'contact_f': series_contact[1], 'enr_bounds': (lo, up),
               'control_periods': np.diff(np.sort(cmd_t)), 'period': period}
     return m, series
-
-
-def applied_vs_commanded(js_msgs, rows, idx, state_ns, status):
-    """What the plant applied against what the controller sent: the effort of joint_states sample j+1 is
-    the torque held over (s_j, s_j+1]; in lockstep it is the answer to sample j-1 (one period of delay), or
-    to sample j when that answer overtook the awaited one. Fractions over the samples after the first match."""
-    tau_of = {int(state_ns[i]): rows[i, idx['tau']] for i in np.flatnonzero(status >= 0)}
-    samples = sorted((stamp_ns(mm), np.array(mm.effort)) for _, mm in js_msgs)
-    kinds = []
-    for j in range(2, len(samples)):
-        eff = samples[j][1]
-        d1, d0 = tau_of.get(samples[j - 2][0]), tau_of.get(samples[j - 1][0])
-        if d1 is not None and eff.shape == d1.shape and np.max(np.abs(eff - d1)) <= 1e-9:
-            kinds.append(1)
-        elif d0 is not None and eff.shape == d0.shape and np.max(np.abs(eff - d0)) <= 1e-9:
-            kinds.append(0)
-        else:
-            kinds.append(-1)     # the brake phase, the safe torque, or a command we did not record
-    k = np.array(kinds)
-    first = np.flatnonzero(k >= 0)
-    if first.size == 0:
-        return {'applied_delay_one_fraction': None, 'applied_unmatched_fraction': None}
-    k = k[first[0]:]
-    return {'applied_delay_one_fraction': float(np.mean(k == 1)), 'applied_delay_zero_fraction': float(np.mean(k == 0)),
-            'applied_unmatched_fraction': float(np.mean(k == -1)), 'applied_compared': int(k.size)}
-
-
-def plant_diagnostics(msgs, node, until_ns):
-    """The plant's own counters from its last /diagnostics status before the controller's last tick (the
-    controller stops first): commands it refused (size, NaN), found stale or timed out waiting for in
-    lockstep (then it applied the safe torque)."""
-    last = None
-    for _, mm in msgs.get(iface.DIAGNOSTICS, []):
-        if stamp_ns(mm) > until_ns:
-            continue
-        for st in mm.status:
-            if st.name.lstrip('/').split('/')[-1] == node:
-                last = {kv.key: kv.value for kv in st.values}
-    if last is None:
-        return {'plant_command_rejections': None}
-    rej = sum(int(float(v)) for k, v in last.items() if k.startswith('rejected_'))
-    out = {'plant_command_rejections': rej}
-    if 'lockstep_waits' in last:
-        out['plant_lockstep_waits'] = int(float(last['lockstep_waits']))
-    return out
 
 
 def replay(cp, rows, idx, state_ns, js):
@@ -273,8 +229,8 @@ def replay(cp, rows, idx, state_ns, js):
 
 def arm_table(reports):
     """Markdown: one row per arm run (suite output and the README table)."""
-    from dob_control_ros.bag.el_checks import _e, _system
-    rows = [(name, rep['metrics'], rep['passed']) for name, rep in reports.items() if _system(rep) == 'arm_cnric']
+    from dob_control_ros.bag.el_checks import _e, _system, verdict_cell
+    rows = [(name, rep['metrics'], verdict_cell(rep)) for name, rep in reports.items() if _system(rep) == 'arm_cnric']
     if not rows:
         return ''
     out = ['C-NRIC arm runs (seed 001): peak contact force, peak |tau_a|, e_nr, tracking, QP and loop', '',
@@ -291,5 +247,5 @@ def arm_table(reports):
                    f"{_e(100 * m['qp_active_fraction'], 2) + ' %' if m.get('qp_active_fraction') is not None else '-'} | "
                    f"{'-' if sp is None else f'{1e6 * sp:.0f}'} | {_e(m.get('control_rate_hz'), 4)} | "
                    + ' / '.join('-' if v is None else f'{1e3 * v:.2f}' for v in ms)
-                   + f" | {'-' if on is None else f'{100 * on:.2f} %'} | {'PASS' if ok else 'FAIL'} |")
+                   + f" | {'-' if on is None else f'{100 * on:.2f} %'} | {ok} |")
     return '\n'.join(out) + '\n'

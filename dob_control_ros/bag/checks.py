@@ -6,7 +6,13 @@ Input: a run folder ``bags/<scenario>_<stamp>/`` with the .mcap, ``metadata.yaml
 
     max_<metric>: T   passes iff metrics[<metric>] <= T
     min_<metric>: T   passes iff metrics[<metric>] >= T
-    anything else     a setting (e.g. window_start_fraction), not a check
+    anything else     a setting (e.g. window_start_fraction, window_start_s), not a check
+
+The run passes iff every check passes. ``scenario_runner.ros__parameters.timing_checks`` holds the
+wall-clock figures of the run (loop rate, late periods, solve time in the node) in the same form: they
+are evaluated and reported (``timing_checks``, ``timing_passed``) but are not part of the verdict,
+because on a loaded 2-core machine they measure the machine as much as the code; the benchmarks under
+benchmarks/ measure speed.
 
 A metric that is missing, null or NaN fails its check: a check that cannot fail is a defect.
 Nested metrics are addressed with dots (``max_fallbacks.stop``).
@@ -124,9 +130,10 @@ def _load(run_dir):
     return params, msgs
 
 
-def checks_config(params):
-    """The thresholds/settings map of scenario_runner, with nested maps flattened to dots."""
-    raw = node_params(params, 'scenario_runner').get('checks', {}) or {}
+def checks_config(params, section='checks'):
+    """The thresholds/settings map of scenario_runner (``checks``, or ``timing_checks``), with nested maps
+    flattened to dots."""
+    raw = node_params(params, 'scenario_runner').get(section, {}) or {}
     return flatten_dotted(raw) if isinstance(raw, dict) else {}
 
 
@@ -137,6 +144,9 @@ def _compute(params, msgs):
     settings = checks_config(params)
     frac = _float(settings.get('window_start_fraction', DEFAULT_WINDOW_START_FRACTION),
                   DEFAULT_WINDOW_START_FRACTION)
+    # window_start_s (absolute, from the first odometry) wins over the fraction: the same window start at any
+    # run length, so a short test run and a long suite run are scored alike after the same transient.
+    start_s = _float(settings.get('window_start_s', math.nan))
     control_period = get_path(ctrl, 'control_period')
     step_period = get_path(plant, 'step_period')
     a = get_path(ctrl, 'input_set.a')
@@ -157,13 +167,14 @@ def _compute(params, msgs):
         t_rel = (odom_ns - t0).astype(float) * 1e-9
         end_ns = min(int(odom_ns.max()), max(cmd_ns)) if cmd_ns else int(odom_ns.max())
         duration = max(0.0, (end_ns - t0) * 1e-9)
-        w0 = frac * duration
+        w0 = start_s if math.isfinite(start_s) else frac * duration
     else:
         t0, t_rel, duration, w0 = None, np.zeros(0), None, None
     m['duration_s'] = duration
     m['window_start_s'] = w0
     m['window_end_s'] = duration
     series['window_start_s'] = w0
+    series['window_end_s'] = duration
 
     def rel(ns):
         ns = np.asarray(ns, dtype=np.int64)
@@ -281,12 +292,26 @@ def _compute(params, msgs):
             fallbacks[kind] = fallbacks.get(kind, 0) + 1
     m['fallbacks'] = dict(sorted(fallbacks.items()))
     m['fallback_total'] = int(sum(fallbacks.values()))
+    # Ticks that stopped the robot (zero velocity: every solve failed) among those with good input: over the whole
+    # run, and over the metrics window (after the start-up transient, where the cold and hardest solves are).
+    stop = np.array([v.get('fallback') == 'stop' for v in vals], dtype=bool)
+    m['fallback_stop_fraction'] = float(np.mean(stop[ok])) if ok.any() else None
+    in_win = ok & in_window(st_t)
+    m['fallback_stop_fraction_window'] = float(np.mean(stop[in_win])) if in_win.any() else None
     feas = np.array([_truthy(v.get('feasibility_active')) for v in vals], dtype=bool)
     m['feasibility_active_fraction'] = float(np.mean(feas)) if feas.size else None
     m['feasibility_first_active_s'] = (float(st_t[np.argmax(feas)])
                                        if feas.any() and t0 is not None else None)
     m['projected_count'] = int(sum(_truthy(v.get('projected')) for v in vals))
-    m['input_rejections'] = int(np.count_nonzero(~ok))
+    # Rejected input after the first good tick is a failure; before it the controller waits for the plant
+    # and the leader to come up (it starts first), which is only missing input ('missing', 'leader_missing')
+    # unless something is wrong.
+    first_ok = int(np.argmax(ok)) if ok.any() else len(vals)
+    m['input_rejections'] = int(np.count_nonzero(~ok[first_ok:]))
+    m['input_rejections_at_start'] = first_ok
+    m['input_rejections_at_start_not_missing'] = int(sum(
+        1 for v in vals[:first_ok] if not str(v.get('input_error', 'missing')).endswith('missing')))
+    m['input_wait_at_start_s'] = (float(st_t[first_ok] - st_t[0]) if ok.any() and t0 is not None else None)
     m['ticks'] = int(len(vals))
     tick_ids = sorted({int(v['tick']) for v in vals
                        if str(v.get('tick', '')).lstrip('-').isdigit()})
@@ -345,8 +370,10 @@ def compute_wmr_metrics(run_dir):
     estimation_rms, estimation_rms_full, estimation_max_abs, disturbance_amplitude,
     estimation_rms_ratio, estimation_unmatched_stamps, constraint_violations, input_set_max,
     solve_time_{p50,p90,p99,max,mean}_s, solver_failures, fallbacks, fallback_total,
+    fallback_stop_fraction(_window),
     feasibility_active_fraction, feasibility_first_active_s, projected_count,
-    input_rejections, ticks, {control,plant}_period_{p50,p99,max,mean,std}_s,
+    input_rejections (after the first good tick), input_rejections_at_start(_not_missing),
+    input_wait_at_start_s, ticks, {control,plant}_period_{p50,p99,max,mean,std}_s,
     {control,plant}_late_fraction, {control,plant}_rate_hz, message_counts,
     message_count_<topic>, observer_replay_max_abs_diff (+ a few diagnostics), and whatever
     <run_dir>/runner_metrics.json holds (the scenario runner's dropped_messages, node_failures).
@@ -417,9 +444,11 @@ def run_checks(run_dir, plots=True):
             plots = False
     _merge_runner_metrics(run_dir, metrics)
     checks = evaluate(metrics, checks_config(params))
+    timing = evaluate(metrics, checks_config(params, 'timing_checks'))
     report = {'scenario': _scenario_name(params, run_dir), 'run_dir': os.path.abspath(run_dir),
               'metrics': metrics, 'checks': checks,
               'passed': bool(checks) and all(c['passed'] for c in checks),
+              'timing_checks': timing, 'timing_passed': all(c['passed'] for c in timing),
               'plots': [], 'notes': []}
     if not checks:
         report['notes'].append('no max_/min_ checks in scenario_runner.checks: nothing verified, '
@@ -451,18 +480,30 @@ def _fmt(x):
     return str(x)
 
 
+def check_rows(checks):
+    """(name, value, op, threshold, PASS/FAIL) strings of evaluated checks."""
+    return [(c['name'], _fmt(c['value']), c['op'], _fmt(c['threshold']),
+             'PASS' if c['passed'] else 'FAIL') for c in checks]
+
+
 def format_table(report):
-    rows = [(c['name'], _fmt(c['value']), c['op'], _fmt(c['threshold']),
-             'PASS' if c['passed'] else 'FAIL') for c in report['checks']]
+    rows = check_rows(report['checks'])
+    timing = check_rows(report.get('timing_checks', []))
     head = ('check', 'value', 'op', 'threshold', 'result')
-    widths = [max(len(r[i]) for r in rows + [head]) for i in range(5)]
+    widths = [max(len(r[i]) for r in rows + timing + [head]) for i in range(5)]
     line = lambda r: '  '.join(s.ljust(w) if i in (0, 2, 4) else s.rjust(w)  # noqa: E731
                                for i, (s, w) in enumerate(zip(r, widths))).rstrip()
     out = [f"scenario: {report['scenario']}", line(head), line(['-' * w for w in widths])]
     out += [line(r) for r in rows]
+    if timing:
+        out.append('timing (wall clock on this machine: reported, not part of the verdict)')
+        out += [line(r) for r in timing]
     n_fail = sum(not c['passed'] for c in report['checks'])
     verdict = 'PASSED' if report['passed'] else (
         f'FAILED ({n_fail} of {len(rows)} checks)' if rows else 'FAILED (no checks)')
+    if timing:
+        n_slow = sum(not c['passed'] for c in report['timing_checks'])
+        verdict += f"; timing {'met' if not n_slow else f'missed ({n_slow} of {len(timing)})'}"
     out.append(f'{verdict}')
     for note in report.get('notes', []):
         out.append(f'note: {note}')

@@ -97,6 +97,55 @@ def message_counts(msgs):
     return {t: len(v) for t, v in msgs.items()}
 
 
+def applied_vs_commanded(js_msgs, tau_of):
+    """What the plant applied against what the controller sent, from the bag: ``tau_of`` maps the stamp of each
+    state the controller answered to its command. The effort of joint_states sample j+1 is the torque held over
+    (s_j, s_j+1]; in lockstep it is the answer to sample j-1 (one period of delay), or to sample j when that
+    answer overtook the awaited one. Fractions over the samples after the first match."""
+    by_stamp = {stamp_ns(mm): np.array(mm.effort) for _, mm in js_msgs}   # a held start state repeats its stamp
+    samples = sorted(by_stamp.items(), key=lambda kv: kv[0])
+    kinds = []
+    for j in range(2, len(samples)):
+        eff = samples[j][1]
+        d1, d0 = tau_of.get(samples[j - 2][0]), tau_of.get(samples[j - 1][0])
+        if d1 is not None and eff.shape == d1.shape and np.max(np.abs(eff - d1)) <= 1e-9:
+            kinds.append(1)
+        elif d0 is not None and eff.shape == d0.shape and np.max(np.abs(eff - d0)) <= 1e-9:
+            kinds.append(0)
+        else:
+            kinds.append(-1)     # the brake phase, the safe torque, or a command we did not record
+    k = np.array(kinds)
+    first = np.flatnonzero(k >= 0)
+    if first.size == 0:
+        return {'applied_delay_one_fraction': None, 'applied_unmatched_fraction': None}
+    k = k[first[0]:]
+    return {'applied_delay_one_fraction': float(np.mean(k == 1)), 'applied_delay_zero_fraction': float(np.mean(k == 0)),
+            'applied_unmatched_fraction': float(np.mean(k == -1)), 'applied_compared': int(k.size)}
+
+
+def plant_diagnostics(msgs, node, until_ns):
+    """The plant's own counters from its last /diagnostics status before the controller's last tick (the
+    controller stops first): commands it refused (size, NaN), found stale or timed out waiting for in
+    lockstep (then it applied the safe torque)."""
+    last = None
+    for _, mm in msgs.get(iface.DIAGNOSTICS, []):
+        if stamp_ns(mm) > until_ns:
+            continue
+        for st in mm.status:
+            if st.name.lstrip('/').split('/')[-1] == node:
+                last = {kv.key: kv.value for kv in st.values}
+    if last is None:
+        return {'plant_command_rejections': None}
+    rej = sum(int(float(v)) for k, v in last.items() if k.startswith('rejected_'))
+    out = {'plant_command_rejections': rej}
+    if 'lockstep_waits' in last:
+        out['plant_lockstep_waits'] = int(float(last['lockstep_waits']))
+    if 'lockstep_wrench_timeouts' in last:
+        out['plant_wrench_timeouts'] = int(float(last['lockstep_wrench_timeouts']))
+    return out
+
+
+
 # --------------------------------------------------------------------------- CTC (PHANToM)
 def compute_ctc(run_dir, params, msgs, cfg):
     robot = cfg.get('robot', 'phantom_plant')
@@ -146,8 +195,13 @@ def compute_ctc(run_dir, params, msgs, cfg):
         metrics[f'disturbance_rms_{name}'] = _f(_rms(lumped[w, j]))
         metrics[f'estimation_rms_{name}'] = _f(_rms(de[w, j])) if cp['observer.type'] != 'none' else None
     period = cp['control_period']
-    cmd_t = _stamps(msgs.get(iface.topic(prefix, iface.JOINT_COMMANDS), [])) * 1e-9
+    # The loop's wall-clock ticks: when its commands reached the recorder (they are stamped with the state
+    # they answer, in the plant's simulated time).
+    cmds = msgs.get(iface.topic(prefix, iface.JOINT_COMMANDS), [])
+    cmd_t = np.array([lt for lt, _ in cmds], dtype=float) * 1e-9
     metrics.update(timing(cmd_t, period, 'control'))
+    metrics.update(applied_vs_commanded(msgs.get(iface.topic(prefix, iface.JOINT_STATES), []),
+                                        {stamp_ns(c): np.array(c.effort) for _, c in cmds}))
     # Rejected inputs after the first good one (before it the plant may not be up yet).
     first_good = next((i for i, (_, m) in enumerate(states) if np.all(np.isfinite(m.points[0].positions))), 0)
     metrics['input_rejections'] = int(sum(1 for _, m in states[first_good:]
@@ -296,7 +350,8 @@ def compute_teleop(run_dir, params, msgs, cfg):
         for i, ax in enumerate(('x1', 'x2')):
             metrics[f'position_error_rms{label}_{ax}'] = _f(_rms(dx[w, i])) if np.any(w) else None
     metrics['position_error_final'] = _f(float(np.linalg.norm(dx[-1])))
-    series = {'kind': 'teleop', 't': t, 'xm': xm, 'xs': xs, 'window_start_s': w0, 'observer': metrics['observer']}
+    series = {'kind': 'teleop', 't': t, 'xm': xm, 'xs': xs, 'window_start_s': w0, 'window_end_s': float(t_end),
+              'observer': metrics['observer']}
     for side, rows, tt in (('master', master, tm), ('slave', slave, ts)):
         fd = np.array([r[2] for r in rows])
         fd_hat = np.array([r[3] for r in rows])
@@ -308,11 +363,18 @@ def compute_teleop(run_dir, params, msgs, cfg):
             metrics[f'estimation_error_max_{side}'] = _f(float(np.nanmax(np.linalg.norm(err[w], axis=1))))
         series[f'fd_{side}'] = np.column_stack([np.interp(t, tt, fd[:, i]) for i in range(2)])
         series[f'fd_hat_{side}'] = np.column_stack([np.interp(t, tt, fd_hat[:, i]) for i in range(2)])
-    # The operator's stale-state counter (cumulative, 1 Hz diagnostics): its increase over the window.
-    ops = [((stamp_ns(d) - t0) * 1e-9, int(kv.value)) for _, d in msgs.get(iface.DIAGNOSTICS, []) for st in d.status
+    # The operator's stale-state counter (cumulative, 1 Hz diagnostics, wall clock): its increase over the window,
+    # mapped to the wall clock through the master states' receive times (their stamps may be simulated time).
+    js_items = msgs.get(iface.topic(pm['topic_prefix'], iface.JOINT_STATES), [])
+    js_st, first = np.unique(_stamps(js_items), return_index=True)
+    js_lt = np.array([js_items[i][0] for i in first], dtype=float)
+
+    def wall(t_s):
+        return float(np.interp(t0 + t_s * 1e9, js_st.astype(float), js_lt))
+    ops = [(lt, int(kv.value)) for lt, d in msgs.get(iface.DIAGNOSTICS, []) for st in d.status
            if st.name.endswith('operator_environment') for kv in st.values if kv.key == 'stale_robot_states']
-    inside = [v for tt, v in ops if w0 <= tt <= t_end + 1.0]
-    before = [v for tt, v in ops if tt < w0]
+    inside = [v for lt, v in ops if wall(w0) <= lt <= wall(t_end) + 1e9]
+    before = [v for lt, v in ops if lt < wall(w0)]
     metrics['operator_stale_updates'] = (max(inside) - (max(before) if before else 0)) if inside else None
     sens_m = np.array([r[4] for r in master])
     sens_s = np.array([r[4] for r in slave])
@@ -321,11 +383,19 @@ def compute_teleop(run_dir, params, msgs, cfg):
     wf = t >= w0
     metrics['force_error_rms'] = _f(float(np.sqrt(np.nanmean(np.sum((series['fh'][wf] - series['fe'][wf]) ** 2, axis=1)))))
     for side, p, cp in (('master', pm, cm), ('slave', ps, cs)):
-        metrics.update({f'{k}_{side}': v for k, v in
-                        timing(cmd_stamps[side] * 1e-9, cp['control_period'], 'control').items()})
+        # The loops' wall-clock ticks: when the commands reached the recorder (with trigger: state they are
+        # stamped with the state they answer, in simulated time). Plant steps: its distinct state stamps.
+        cmds = msgs.get(iface.topic(p['topic_prefix'], iface.JOINT_COMMANDS), [])
         metrics.update({f'{k}_{side}': v for k, v in timing(
-            _stamps(msgs.get(iface.topic(p['topic_prefix'], iface.JOINT_STATES), [])) * 1e-9, p['step_period'],
-            'plant').items()})
+            np.array([lt for lt, _ in cmds], dtype=float) * 1e-9, cp['control_period'], 'control').items()})
+        metrics.update({f'{k}_{side}': v for k, v in timing(
+            np.unique(_stamps(msgs.get(iface.topic(p['topic_prefix'], iface.JOINT_STATES), []))) * 1e-9,
+            p['step_period'], 'plant').items()})
+        # What the plant counted up to the controllers' last command: commands it refused or timed out on (in
+        # lockstep: no answer within cmd_timeout_s, then the safe torque) and external wrenches that did not come.
+        last_cmd_wall = max((lt for lt, _ in cmds), default=0)
+        metrics.update({f'{k}_{side}': v for k, v in plant_diagnostics(msgs, cfg.get(f'{side}_plant', f'{side}_plant'),
+                                                                       last_cmd_wall).items()})
         ests = msgs.get(iface.topic(p['topic_prefix'], iface.ESTIMATE), [])
         # Over the metrics window (start-up transients, e.g. the plants' first stall while both controllers
         # come up, are not counted; they are in the bag).
@@ -335,7 +405,8 @@ def compute_teleop(run_dir, params, msgs, cfg):
     metrics['message_counts'] = counts
     for topic_name, c in counts.items():
         metrics['message_count_' + topic_name.lstrip('/').replace('/', '_')] = c
-    series['control_periods'] = np.diff(np.sort(cmd_stamps['master'])) * 1e-9
+    series['control_periods'] = np.diff(np.sort([lt for lt, _ in msgs.get(
+        iface.topic(pm['topic_prefix'], iface.JOINT_COMMANDS), [])])) * 1e-9
     series['period'] = cm['control_period']
     return metrics, series
 
@@ -343,6 +414,13 @@ def compute_teleop(run_dir, params, msgs, cfg):
 # --------------------------------------------------------------------------- suite tables
 def _system(rep):
     return str(rep.get('params', {}).get('scenario_runner', {}).get('ros__parameters', {}).get('system', 'wmr'))
+
+
+def verdict_cell(rep):
+    """A suite table's checks cell: the verdict, and whether the (reported) wall-clock timing was met."""
+    if not rep.get('passed'):
+        return 'FAIL'
+    return 'PASS' if rep.get('timing_passed', True) else 'PASS (timing missed)'
 
 
 def _e(x, digits=3):
@@ -354,7 +432,7 @@ def phantom_tables(reports):
     rows = {}
     for name, rep in reports.items():
         if _system(rep) == 'el_ctc':
-            rows[rep['metrics'].get('observer', name)] = (name, rep['metrics'], rep['passed'])
+            rows[rep['metrics'].get('observer', name)] = (name, rep['metrics'], verdict_cell(rep))
     if not rows:
         return ''
     order = [k for k in ('none', 'ldob', 'velocity_ldob', 'ndob') if k in rows]
@@ -386,12 +464,12 @@ def phantom_tables(reports):
                    + ' / '.join('-' if v is None else f'{1e3 * v:.2f}' for v in ms)
                    + f" | {_e(100 * m['control_late_fraction'], 2) + ' %' if m.get('control_late_fraction') is not None else '-'}"
                    f" | {_e(m.get('plant_received_rate_hz'), 4)} | {_e(m.get('plant_sim_time_lag_s'), 2)}"
-                   f" | {'PASS' if ok else 'FAIL'} |")
+                   f" | {ok} |")
     return '\n'.join(out) + '\n'
 
 
 def teleop_table(reports):
-    rows = [(name, rep['metrics'], rep['passed']) for name, rep in reports.items() if _system(rep) == 'teleop']
+    rows = [(name, rep['metrics'], verdict_cell(rep)) for name, rep in reports.items() if _system(rep) == 'teleop']
     if not rows:
         return ''
     out = ['Teleoperation: RMS master-slave position error |x_m - x_s| [m], NDOB estimation error as joint torque '
@@ -405,5 +483,5 @@ def teleop_table(reports):
                    f"{_e(m.get('estimation_error_rms_master'))} / {_e(m.get('estimation_error_rms_slave'))} | "
                    f"{_e(m.get('estimation_error_max_master'))} / {_e(m.get('estimation_error_max_slave'))} | "
                    f"{_e(m.get('force_error_rms'))} | {_e(m.get('control_rate_hz_master'), 4)} / "
-                   f"{_e(m.get('control_rate_hz_slave'), 4)} | {'PASS' if ok else 'FAIL'} |")
+                   f"{_e(m.get('control_rate_hz_slave'), 4)} | {ok} |")
     return '\n'.join(out) + '\n'

@@ -9,7 +9,7 @@ from dob_control_ros.bag.plots import _new, _save, _shade_window
 
 
 def _window(ax, series, t):
-    _shade_window(ax, series.get('window_start_s'), t)
+    _shade_window(ax, series.get('window_start_s'), t, series.get('window_end_s'))
 
 
 def make_ctc_plots(out_dir, s):

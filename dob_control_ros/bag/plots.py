@@ -35,10 +35,22 @@ def _no_data(ax, what):
     ax.text(0.5, 0.5, f'no {what}', ha='center', va='center', transform=ax.transAxes)
 
 
-def _shade_window(ax, window_start_s, t):
-    if window_start_s is not None and np.isfinite(window_start_s) and t.size:
-        ax.axvspan(window_start_s, float(np.max(t)), color='tab:green', alpha=0.08,
-                   label='check window')
+def window_span(window_start_s, t, window_end_s=None):
+    """(start, end) of the metrics window to shade, or None: it ends where the metrics end (the controller's
+    last command), not at the last sample drawn (the plant coasts on after it while the run shuts down)."""
+    t = _arr(t)
+    if window_start_s is None or not np.isfinite(window_start_s) or not t.size:
+        return None
+    end = float(np.max(t))
+    if window_end_s is not None and np.isfinite(window_end_s):
+        end = min(end, float(window_end_s))
+    return float(window_start_s), end
+
+
+def _shade_window(ax, window_start_s, t, window_end_s=None):
+    span = window_span(window_start_s, t, window_end_s)
+    if span is not None:
+        ax.axvspan(*span, color='tab:green', alpha=0.08, label='check window')
 
 
 def plot_trajectory(path, leader_xy, follower_xy, title='Trajectory'):
@@ -65,14 +77,14 @@ def plot_trajectory(path, leader_xy, follower_xy, title='Trajectory'):
     return _save(fig, path)
 
 
-def plot_tracking_error(path, t, error, window_start_s=None):
+def plot_tracking_error(path, t, error, window_start_s=None, window_end_s=None):
     """||p_rf|| vs time with the check window shaded."""
     t, e = _arr(t), _arr(error)
     fig, ax = _new()
     ax = ax[0, 0]
     if t.size:
         ax.plot(t, e, color='tab:blue', label='||p_rf||')
-        _shade_window(ax, window_start_s, t)
+        _shade_window(ax, window_start_s, t, window_end_s)
         ax.legend(loc='best', fontsize=8)
     else:
         _no_data(ax, 'tracking samples')
@@ -83,7 +95,7 @@ def plot_tracking_error(path, t, error, window_start_s=None):
     return _save(fig, path)
 
 
-def plot_disturbance(path, t, d_true, d_hat, window_start_s=None):
+def plot_disturbance(path, t, d_true, d_hat, window_start_s=None, window_end_s=None):
     """True vs estimated d_v (top) and the estimation error d_v - d_hat (bottom)."""
     t, d, dh = _arr(t), _arr(d_true), _arr(d_hat)
     fig, axes = _new(2, 1, figsize=(7.0, 6.0), sharex=True)
@@ -93,7 +105,7 @@ def plot_disturbance(path, t, d_true, d_hat, window_start_s=None):
         top.plot(t, dh, '--', color='tab:blue', label='estimated d_v')
         bottom.plot(t, d - dh, color='tab:purple', label='estimation error')
         for ax in (top, bottom):
-            _shade_window(ax, window_start_s, t)
+            _shade_window(ax, window_start_s, t, window_end_s)
             ax.legend(loc='best', fontsize=8)
     else:
         _no_data(top, 'disturbance samples')
@@ -168,9 +180,9 @@ def make_wmr_plots(out_dir, series):
     return [
         plot_trajectory(j('trajectory.png'), s.get('leader_xy'), s.get('follower_xy')),
         plot_tracking_error(j('tracking_error.png'), s.get('tracking_t'), s.get('tracking_err'),
-                            s.get('window_start_s')),
+                            s.get('window_start_s'), s.get('window_end_s')),
         plot_disturbance(j('disturbance.png'), s.get('est_t'), s.get('est_true'),
-                         s.get('est_hat'), s.get('window_start_s')),
+                         s.get('est_hat'), s.get('window_start_s'), s.get('window_end_s')),
         plot_solve_time(j('solve_time.png'), s.get('solve_t'), s.get('solve_time'),
                         s.get('control_period')),
         plot_inputs(j('inputs.png'), s.get('cmd_t'), s.get('cmd_v'), s.get('cmd_w'),
