@@ -5,9 +5,13 @@ scenario_runner:
     base: arm_base.yaml
     description: "UR5-class arm, free motion, C-NRIC e_nr bounds (QP inactive)"
     checks:
-      max_tracking_rms_worst_joint: 1.0e-3   # rad, after the transient (issue acceptance)
-      max_gtmu_max_abs: 1.0e-6               # N m: mu* = 0 throughout
-      max_e_nr_bound_excess_max: 0.0
+      # deterministic in lockstep (identical in repeated runs); measured at the test length and at 14 s simulated,
+      # limits 1.25x the larger value (lower bounds 0.8x the smaller)
+      max_tracking_rms_worst_joint: 4.2e-4   # rad after the transient: measured 3.0e-4 (6 s) - 3.3e-4 (14 s) (issue: 1e-3)
+      max_e_nr_max_abs: 5.8e-4               # rad: measured 4.5e-4 - 4.7e-4
+      max_e_nr_bound_excess_max: 0.0         # never at the 0.005 rad bound
+      max_gtmu_max_abs: 1.0e-6               # N m: mu* = 0 throughout (measured exactly 0)
+      max_tau_a_peak: 1.08                   # N m: measured 0.84 - 0.86
 arm_plant:
   ros__parameters:
     initial_position: [0.3, -1.4, 1.85, -1.27, -1.27, 0.4]   # = q_d(0)

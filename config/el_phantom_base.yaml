@@ -6,7 +6,7 @@ scenario_runner:
   ros__parameters:
     system: el_ctc
     recorder_executor: events       # 4 topics at 1 kHz: see nodes/recorder_node.py
-    duration_s: 20.0
+    duration_s: 90.0                # wall-clock cap; the run ends when the plant reached sim_duration_s (lockstep)
     failure_grace_s: 2.0
     nodes: [phantom_controller, phantom_plant]
     record_topics: [/phantom/joint_states, /phantom/sim_truth, /phantom/joint_commands,
@@ -17,11 +17,14 @@ scenario_runner:
       controller: phantom_controller
       max_dropped_messages: 0
       max_node_failures: 0
-      max_observer_replay_max_abs_diff: 1.0e-9
-      min_control_rate_hz: 750.0          # 1 kHz loop: measured 800-905 Hz on this 2-core VM (README)
-      max_control_late_fraction: 0.15     # command periods > 1.5 control periods (measured 2-11 %)
+      min_sim_duration_reached: 1         # the plant simulated sim_duration_s (not cut short by the wall-clock cap)
+      max_observer_replay_max_abs_diff: 1.0e-9   # the offline replay reproduces every estimate (measured 0.0)
       max_input_rejections: 0
-      min_message_count_phantom_joint_commands: 15000
+      max_applied_unmatched_fraction: 0.001      # the plant applied the answer to every state (measured 0-0.02 %)
+      min_applied_delay_one_fraction: 0.999      # ... one period after it (lockstep; measured 99.98-100 %)
+    timing_checks:                        # wall clock: reported, not part of the verdict (bag/checks.py)
+      min_control_rate_hz: 750.0          # 1 kHz loop: measured 775-905 Hz on this 2-core VM (README)
+      max_control_late_fraction: 0.15     # command periods > 1.5 control periods (measured 2-20 %)
 
 phantom_plant:
   ros__parameters:
@@ -34,8 +37,13 @@ phantom_plant:
       # (alpha_i + 0.8 u_i (-1)^(i+1)): the identification was "not perfect" (seed), within its bounds.
       phantom_alpha: [0.00683, -0.003234, -0.003432, 0.002594, 0.00217, 0.001736, 0.164, -0.01054]
     step_period: 0.001               # s; the device's 1 kHz
-    clock: sim                       # a host stall (10-150 ms, twice a second here) pauses the robot instead of
-    max_step_s: 0.003                # running it open loop for that long; stamps carry simulated time (README)
+    clock: sim                       # simulated time, in lockstep with the controller: the plant integrates the next
+    lockstep: true                   # 1 ms once the controller has answered the state before the last one (a fixed
+                                     # one-period delay). Without it a loaded machine delayed commands by 2-5 ms and
+                                     # the 417 1/s NDOB loop rang (joint 3 error 0.3 rad for 4 s in one run); a slow
+                                     # machine now slows the simulated robot, not its physics (README)
+    max_step_s: 0.001
+    sim_duration_s: 18.0             # simulated seconds of a run (what 20 s of wall clock gave before lockstep)
     integration_substeps: 1          # RK4 at 1 ms: friction slope F_s / v_eps over M_33 is 520 1/s, h*lambda = 0.5 (stable to 2.8)
     initial_position: [0.4, 1.1]     # = q_r(0): the reference starts at rest at its peak
     initial_velocity: [0.0, 0.0]
@@ -62,6 +70,7 @@ phantom_controller:
       type: phantom_omni             # nominal: Table S1 as identified
       phantom_alpha: [6.11e-3, -2.89e-3, -4.24e-3, 3.01e-3, 2.05e-3, 1.92e-3, 1.60e-1, -8.32e-3]
     control_period: 0.001
+    state_queue_depth: 2             # answer every state: the lockstep plant waits for each answer
     ctc:
       kp: [1.4]                      # seed: K_p = 1.4 I, K_d = 0.5 I, as torque gains (controllers/ctc.py)
       kd: [0.5]

@@ -6,8 +6,10 @@ scenario_runner:
   ros__parameters:
     system: teleop
     recorder_executor: events
-    duration_s: 30.0                  # ours: the slow error pole (-1.02 rad/s, K_v = K_p = 50) needs ~5 s to
-                                      # settle from the seed's initial offset; 30 s shows the steady behaviour
+    duration_s: 180.0                 # wall-clock cap; the run ends when both plants reached sim_duration_s (30 s
+                                      # simulated: the slow error pole, -1.02 rad/s with K_v = K_p = 50, needs ~5 s to
+                                      # settle from the seed's initial offset; 30 s shows the steady behaviour).
+                                      # In lockstep this machine simulates ~0.45 s per second (README)
     failure_grace_s: 2.0
     # plants (braked until their controller's first command) and the operator first, controllers last
     nodes: [master_plant, slave_plant, operator_environment, master_controller, slave_controller]
@@ -24,13 +26,17 @@ scenario_runner:
       settled_start_s: 8.0            # ours: also reported after the transient of the slow pole
       max_dropped_messages: 0
       max_node_failures: 0
-      min_control_rate_hz_master: 200.0     # 250 Hz loops (measured 220-225 Hz on this 2-core VM)
-      min_control_rate_hz_slave: 200.0
-      max_control_late_fraction_master: 0.05
-      max_control_late_fraction_slave: 0.05
+      min_sim_duration_reached: 1           # both plants simulated sim_duration_s (not cut short by the wall-clock cap)
       max_input_rejections_master: 0
       max_input_rejections_slave: 0
       max_operator_stale_updates: 0         # the operator node never sent zero force for a stale state
+      max_plant_command_rejections_master: 0   # lockstep: every step had its controller's answer (no time-out)
+      max_plant_command_rejections_slave: 0
+      max_plant_wrench_timeouts_master: 0      # ... and the operator's wrench
+      max_plant_wrench_timeouts_slave: 0
+    timing_checks:                          # wall clock: reported, not part of the verdict (bag/checks.py)
+      min_control_rate_hz_master: 100.0     # 250 Hz of simulated time; in lockstep this VM steps at 110-120 Hz
+      min_control_rate_hz_slave: 100.0
 
 master_plant:
   ros__parameters:
@@ -40,10 +46,17 @@ master_plant:
       link_masses: [2.3, 2.3]         # seed: true m_1m = m_2m = 2.3 kg
       link_lengths: [0.5, 0.5]        # seed: l_1m = l_2m = 0.5 m
     step_period: 0.004                # ours: 250 Hz (README: 14 messages per tick over 7 processes, 2 cores)
+    clock: sim                        # ours: both robots in lockstep with their controllers on one simulated time
+    lockstep: true                    # base (sim_start_s): a step waits for its controller's command and the operator's
+    sim_start_s: 1000.0               # wrench answering the state before the last (one period of delay, fixed); run on
+    lockstep_pacing: free             # (ours) a step as soon as its answers are in: faster than timer pacing
+                                      # the wall clock, this VM's stalls made 1 run in 2 diverge (README)
     integration_substeps: 2           # RK4 at 2 ms: friction slope F_s/v_eps = 175 N m s/rad over >= 0.5 kg m^2
     initial_position: [0.5235987755982988, 0.7853981633974483]    # seed: q_0m = [30, 45] deg, at rest
     initial_velocity: [0.0, 0.0]
-    cmd_timeout_s: 0.25               # this VM stalls every process 10-150 ms about twice a second (README)
+    cmd_timeout_s: 2.0                # lockstep: wait this long for an answer (simulated time stands still meanwhile),
+                                      # then step on with the safe torque; this VM stalls every process 10-250 ms
+    sim_duration_s: 30.0              # see scenario_runner.duration_s
     torque_limit: [300.0]             # ours: actuator limit (the start-up transient peaks ~150 N m); bounds the
                                       # law near the Jacobian singularity q2 = 0, which the seed assumes away
     safe_damping: [5.0]
@@ -69,10 +82,15 @@ slave_plant:
       link_masses: [1.5, 1.5]         # seed: true m_1s = m_2s = 1.5 kg
       link_lengths: [0.5, 0.5]
     step_period: 0.004
+    clock: sim                        # as the master (see there)
+    lockstep: true
+    sim_start_s: 1000.0
+    lockstep_pacing: free
     integration_substeps: 2
     initial_position: [0.0, 0.39269908169872414]                  # seed: q_0s = [0, 22.5] deg
     initial_velocity: [0.0, 0.0]
-    cmd_timeout_s: 0.25               # this VM stalls every process 10-150 ms about twice a second (README)
+    cmd_timeout_s: 2.0                # as the master
+    sim_duration_s: 30.0
     torque_limit: [300.0]
     safe_damping: [5.0]
     payload:                          # seed: 0.5 kg payload on the slave's end effector
@@ -104,6 +122,7 @@ master_controller:
       link_lengths: [0.62, 0.56]
       kinematic_link_lengths: [0.5, 0.5]   # ours: calibrated kinematics, +/-25 % only in the dynamics
     control_period: 0.004
+    trigger: state                    # one step per state sample, with the slave's channel of the sample before
     gains:
       k_v: [50.0]                     # seed: K_mv = 50 I
       k_p: [50.0]                     # seed: K_mp = 50 I
@@ -119,7 +138,7 @@ master_controller:
     force_limit: [600.0]              # ours: N, Cartesian control force
     torque_limit: [300.0]             # = the plant's actuator limit
     safe_damping: [5.0]
-    state_timeout_s: 0.25            # stale = older than any stall of this machine (README); then damping
+    state_timeout_s: 2.0             # trigger: state: report no complete input for this long (the plant waits as long)
 
 slave_controller:
   ros__parameters:
@@ -132,6 +151,7 @@ slave_controller:
       link_lengths: [0.38, 0.52]
       kinematic_link_lengths: [0.5, 0.5]
     control_period: 0.004
+    trigger: state                    # one step per state sample, with the master's channel of the sample before
     gains:
       k_v: [50.0]                     # seed: K_sv = 50 I
       k_p: [50.0]                     # seed: K_sp = 50 I
@@ -147,11 +167,12 @@ slave_controller:
     force_limit: [600.0]              # ours: N, Cartesian control force
     torque_limit: [300.0]             # = the plant's actuator limit
     safe_damping: [5.0]
-    state_timeout_s: 0.25            # stale = older than any stall of this machine (README); then damping
+    state_timeout_s: 2.0             # as the master
 
 operator_environment:
   ros__parameters:
     period: 0.004
+    trigger: state                    # answer each robot state (the lockstep plants wait for the wrench)
     state_timeout_s: 0.25
     master_link_lengths: [0.5, 0.5]
     slave_link_lengths: [0.5, 0.5]

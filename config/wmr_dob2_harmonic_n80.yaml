@@ -4,10 +4,11 @@ scenario_runner:
     base: wmr_base.yaml
     description: "DOB2, N = 80, harmonic disturbance, plant stepping at delta (default)"
     checks:
-      max_estimation_rms_ratio: 0.05      # issue: below 5 % of the disturbance amplitude
+      max_tracking_rms_m: 0.0052          # measured 0.0008-0.0034 (6 runs), limit 1.5x the largest
+      max_estimation_rms_ratio: 0.022     # measured 0.0139-0.0145, limit 1.5x (issue: below 5 % of the amplitude)
     compare:
       baseline: wmr_nodob_harmonic_n80
-      min_tracking_improvement: 3.0       # issue: >= 3x smaller RMS tracking error than no DOB
+      min_tracking_improvement: 9.5       # measured 14-61x (issue: >= 3x), limit 1/1.5 of the lowest
 drmpc_controller:
   ros__parameters:
     observer: {type: dob2}

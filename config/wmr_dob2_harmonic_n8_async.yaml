@@ -4,7 +4,8 @@ scenario_runner:
     base: wmr_base.yaml
     description: "DOB2, N = 8, harmonic, plant stepping at delta/5 (Extension 2: asynchronous)"
     checks:
-      max_estimation_rms_ratio: 0.1
+      max_tracking_rms_m: 0.0023          # measured 0.0011-0.0015 (6 runs), limit 1.5x the largest
+      max_estimation_rms_ratio: 0.022     # measured 0.0140-0.0148, limit 1.5x
 wmr_plant:
   ros__parameters:
     step_period: 0.01

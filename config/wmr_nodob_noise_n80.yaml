@@ -3,6 +3,8 @@ scenario_runner:
   ros__parameters:
     base: wmr_base.yaml
     description: "no DOB, N = 80, band-limited Gaussian noise (Extension 3 baseline)"
+    checks:
+      max_tracking_rms_m: 0.039           # the baseline: measured 0.022-0.026 (6 runs), limit 1.5x the largest
 wmr_plant:
   ros__parameters:
     disturbance:
