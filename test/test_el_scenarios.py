@@ -1,107 +1,66 @@
-"""End to end, seed 003: the scenario runner starts the EL plant, controller, operator/environment and
-recorder as real processes over DDS; the assertions are on what the offline checks compute from the
-bags. Runs are shorter than the README's (CI time), so the margins are looser than the README table:
-timing checks (control rate, late ticks) are reported, not asserted, because a loaded CI machine
-stretches them; the physics is asserted."""
+"""End to end, seed 003: the scenario runner starts the EL plants, controllers, operator/environment and the
+recorder as real processes over DDS; every run's report must pass (the checks of its scenario file, with the
+thresholds and measured values stated there) and the cross-run comparisons of Tables 2 and the teleoperation
+must hold. Both families run in lockstep on simulated time, so a run lasts a fixed simulated duration and its
+physics does not depend on how fast this machine is (wall-clock timing is printed, not asserted).
+
+The PHANToM runs 6 s of simulated time instead of the suite's 18 s (CI time; metrics from 2 s): the thresholds
+and ratios hold at both lengths (scenario files). The teleoperation runs the seed's 30 s: its headline, >= 10x
+after the first 2 s, needs the whole length (the slow error pole; 7.3x after 12 s)."""
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from ros_harness import unique_domain_id
-from dob_control_ros.runner import compare_reports, run_scenario
+from dob_control_ros.bag.observer_replay import load_params, read_run
+from scenario_helpers import assert_comparisons_pass, assert_passed, run_all
+from seed_references import replay_ctc_with_reference
+
+PHANTOM = ('el_phantom_nodob', 'el_phantom_ldob', 'el_phantom_velocity_ldob', 'el_phantom_ndob')
+PHANTOM_SIM_S = 6.0
+TELEOP = ('teleop_nodob', 'teleop_ndob')
+TELEOP_SIM_S = 30.0
 
 
 @pytest.fixture(scope='module')
 def phantom_runs(tmp_path_factory):
-    out = tmp_path_factory.mktemp('phantom')
-    return {name: run_scenario(name, duration=8.0, bags_dir=out, plots=True, domain_id=unique_domain_id(), quiet=True)
-            for name in ('el_phantom_nodob', 'el_phantom_ndob')}
-
-
-# The seed's sampled 4-channel law sometimes swings an elbow through the singularity q2 = 0 during its
-# start-up transient from the 0.67 m offset (README: about one start in five; more often on a loaded
-# machine, whose late ticks it tolerates badly). Its signature is an NDOB estimation error above
-# ROUGH_START_NM for a moment. Likewise the 250 Hz loops need the machine to keep up: measured here late in a
-# session, 190-200 Hz with 6-9 % late ticks left the NDOB pair 2.6 cm apart after 8 s instead of ~1e-4 m. An
-# NDOB run that misses the ratio AND had the rough-start signature or missed its own loop-timing checks is
-# run again, up to RETRIES times (all are real runs, the assertions are unchanged); a miss without either
-# signature fails at once.
-ROUGH_START_NM = 50.0
-RETRIES = 2
-
-
-def _rough_start(rep):
-    m = rep['metrics']
-    rough = max(m.get('estimation_error_max_master') or 0.0, m.get('estimation_error_max_slave') or 0.0) > ROUGH_START_NM
-    slow = any(not c['passed'] and ('control_rate' in c['name'] or 'late_fraction' in c['name'])
-               for c in rep['checks'])
-    return rough or slow
+    return run_all(PHANTOM, tmp_path_factory.mktemp('phantom'), plots=('el_phantom_ndob',), sim_duration=PHANTOM_SIM_S)
 
 
 @pytest.fixture(scope='module')
 def teleop_runs(tmp_path_factory):
-    out = tmp_path_factory.mktemp('teleop')
-    runs = {name: run_scenario(name, duration=14.0, bags_dir=out, plots=True, domain_id=unique_domain_id(), quiet=True)
-            for name in ('teleop_nodob', 'teleop_ndob')}
-    nodob_settled = runs['teleop_nodob']['metrics'].get('position_error_rms_settled') or 0.0
-    # Only a run that misses the ratio is run again (a good run that merely missed a timing check is kept),
-    # at most RETRIES times: measured late in a session here, about one start in three was rough.
-    for _ in range(RETRIES):
-        ndob_settled = runs['teleop_ndob']['metrics'].get('position_error_rms_settled') or float('inf')
-        if not (nodob_settled < 10.0 * ndob_settled and _rough_start(runs['teleop_ndob'])):
-            break
-        print(f'teleop_ndob: rough start or slow loop (settled error {ndob_settled}); running it again')
-        runs['teleop_ndob'] = run_scenario('teleop_ndob', duration=14.0, bags_dir=out, plots=True,
-                                           domain_id=unique_domain_id(), quiet=True)
-    return runs
+    return run_all(TELEOP, tmp_path_factory.mktemp('teleop'), plots=('teleop_ndob',), sim_duration=TELEOP_SIM_S)
 
 
-def _health(rep):
-    m = rep['metrics']
-    assert m['node_failures'] == 0, rep.get('node_failures')
-    assert m['dropped_messages'] == 0
-    assert all(code == 0 for code in rep['exit_codes'].values()), rep['exit_codes']
+@pytest.mark.parametrize('name', PHANTOM)
+def test_phantom_run_passes_its_checks(phantom_runs, name):
+    assert_passed(name, phantom_runs[name])
 
 
-def test_phantom_runs_are_healthy_and_the_observer_replays_exactly(phantom_runs):
-    for name, rep in phantom_runs.items():
-        _health(rep)
-        m = rep['metrics']
-        assert m['samples_in_window'] > 3000, name        # ~1 kHz for 6 s
-        assert m['control_rate_hz'] > 500.0, name         # 1 kHz nominal (README: 800-900 measured)
-    ndob = phantom_runs['el_phantom_ndob']['metrics']
-    assert ndob['observer_replay_max_abs_diff'] == 0.0
-    assert ndob['observer_replay_compared'] > 3000
+def test_phantom_observers_compare_as_in_table_2(phantom_runs):
+    # NDOB vs no DOB on both joints, vs both LDOBs on joint 3, and the LDOBs vs no DOB where they help.
+    assert_comparisons_pass(phantom_runs, {'el_phantom_ndob': 6, 'el_phantom_ldob': 1, 'el_phantom_velocity_ldob': 2})
     assert (Path(phantom_runs['el_phantom_ndob']['run_dir']) / 'plots' / 'tracking.png').is_file()
 
 
-def test_phantom_ndob_beats_no_dob_by_the_papers_ratios(phantom_runs):
-    nodob = phantom_runs['el_phantom_nodob']['metrics']
-    ndob = phantom_runs['el_phantom_ndob']['metrics']
-    # Table 2: about 2.0x on joint 1 and 3.7x on joint 3 in the paper.
-    assert nodob['tracking_rms_joint1'] / ndob['tracking_rms_joint1'] >= 2.0
-    assert nodob['tracking_rms_joint3'] / ndob['tracking_rms_joint3'] >= 3.7
-    # The payload dominates joint 3: the lumped disturbance is large and the NDOB follows it closely.
-    assert ndob['disturbance_rms_joint3'] > 0.05
-    assert ndob['estimation_rms_joint3'] < 0.2 * ndob['disturbance_rms_joint3']
+def test_phantom_ndob_estimates_match_an_independent_implementation(phantom_runs):
+    """The offline replay re-runs the controller's own observer object; this re-runs the NDOB (30)-(33) as written
+    from the seed (tests/seed_references.py) over the recorded states: a bug in the observer that its replay
+    reproduces fails here (measured max difference 2.2e-16 N m over 17500 ticks)."""
+    run_dir = phantom_runs['el_phantom_ndob']['run_dir']
+    ours, recorded = replay_ctc_with_reference(read_run(run_dir), load_params(run_dir))
+    assert len(ours) > 0.9 * PHANTOM_SIM_S * 1000
+    assert np.max(np.abs(recorded)) > 0.1                  # a real signal: the payload's ~0.15 N m
+    assert np.max(np.abs(ours - recorded)) <= 1e-9
+
+
+@pytest.mark.parametrize('name', TELEOP)
+def test_teleop_run_passes_its_checks(teleop_runs, name):
+    assert_passed(name, teleop_runs[name])
 
 
 def test_teleop_ndob_removes_the_offset(teleop_runs):
-    for rep in teleop_runs.values():
-        _health(rep)
-    nodob = teleop_runs['teleop_nodob']['metrics']
-    ndob = teleop_runs['teleop_ndob']['metrics']
-    # Without NDOBs the slave settles with an offset of centimetres (the seed's Figs. 14-15) ...
-    assert nodob['position_error_rms_settled'] > 0.03
-    # ... with them the error after the slow pole's transient is sub-millimetre-ish and >= 10x smaller.
-    assert nodob['position_error_rms_settled'] / ndob['position_error_rms_settled'] >= 10.0
-    # The estimates stay bounded: |J^T (f_hat - f_d)| in N m, a few tens in the start-up transient; a
-    # diverging observer reaches 1e5. (Now and then the start-up transient swings an elbow through the
-    # singularity q2 = 0 and back, with errors up to ~150 N m for a moment: see the README.)
-    assert ndob['estimation_error_max_master'] < 500.0 and ndob['estimation_error_max_slave'] < 500.0
-    assert ndob['estimation_error_rms_master'] < 20.0 and ndob['estimation_error_rms_slave'] < 20.0
-    # The runner's comparison computes the same ratio (its verdict also needs the baseline run to pass its
-    # timing checks, which a loaded CI machine can miss: the physics is what this test asserts).
-    comp = compare_reports(teleop_runs)['teleop_ndob']
-    settled = [e for e in comp['entries'] if e['metric'] == 'position_error_rms_settled'][0]
-    assert settled['value'] >= settled['threshold'], comp
+    # issue: >= 10x smaller RMS master-slave position error with the NDOBs, after the first 2 s and settled
+    assert_comparisons_pass(teleop_runs, {'teleop_ndob': 2})
+    for png in ('positions.png', 'forces.png', 'disturbance_slave.png', 'disturbance_master.png'):
+        assert (Path(teleop_runs['teleop_ndob']['run_dir']) / 'plots' / png).stat().st_size > 5000

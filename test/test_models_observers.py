@@ -209,3 +209,48 @@ def test_stall_on_a_curve_does_not_upset_the_estimate(kind):
         obs_ticks.advance(path[k], u, 0.05, path[k + 1])
     assert abs(obs_gap.estimate(path[-1]) - obs_ticks.estimate(path[-1])) < 0.01
     assert abs(obs_gap.estimate(path[-1]) - d) < 0.02
+
+
+@pytest.mark.parametrize('kind', ['dob1', 'dob2'])
+def test_observers_match_the_seed_reference_implementation(kind):
+    """observers/wmr_dob.py against a second implementation written from the seed's Case 1 / Case 2 equations
+    (test/seed_references.py: the matrix forms with l = dq/dxi by finite differences), on a random path with
+    normal ticks, late samples (split advances) and a reset that continues from the previous estimate.
+    Measured agreement ~1e-10 (the finite-difference gradient); a sign or gain slip differs by > 1e-2."""
+    from seed_references import Dob1Reference, Dob2Reference
+    delta = 0.05
+    obs = make_wmr_observer(kind, delta)
+    ref = (Dob1Reference(10.0, delta, RHO) if kind == 'dob1' else
+           Dob2Reference([1.0, 2.0], obs.L, delta, RHO))
+    gen = np.random.default_rng(5)
+    xi = np.array([1.5, -2.0, 0.3])
+    obs.reset(xi, None)
+    ref.reset(xi, 0.0 if kind == 'dob1' else None)
+    worst, spread = 0.0, []
+    for k in range(300):
+        dt = delta * (3 if k % 37 == 36 else 1)          # a late sample now and then
+        u = gen.normal(size=2) * [0.4, 0.8]
+        nxt = uc.rk4_step(uc.follower_rate, xi, dt, u, 0.2 * np.sin(0.05 * k), RHO)
+        obs.advance(xi, u, dt, nxt)
+        ref.advance(xi, u, dt, nxt)
+        if k == 150:                                      # restart from the previous estimate state
+            prev = obs.estimate_state(nxt)
+            obs.reset(nxt, prev)
+            ref.reset(nxt, prev)
+        xi = nxt
+        d_obs, d_ref = obs.estimate(xi), ref.estimate(xi)
+        worst = max(worst, abs(d_obs - d_ref))
+        spread.append(d_obs)
+    assert np.ptp(spread) > 0.1
+    assert worst <= 1e-8, worst
+
+
+def test_no_dob_baseline_estimates_exactly_zero_and_keeps_no_state():
+    """The 'no DOB' runs score the zero estimate against the true disturbance: anything else biases the
+    baseline every comparison divides by."""
+    obs = make_wmr_observer('none', 0.05)
+    xi = np.array([1.0, -2.0, 0.5])
+    obs.reset(xi)
+    obs.advance(xi, [0.3, 0.2], 0.05, xi + 0.01)
+    assert obs.estimate(xi) == 0.0 and obs.estimate_state(xi) is None
+    assert obs.state().size == 0
