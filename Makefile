@@ -7,7 +7,7 @@ SCENARIO ?= wmr_dob2_harmonic_n80
 # Keep DDS discovery on this machine (no multicast to the network).
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: setup run test suite bench clean
+.PHONY: setup run test suite bench mutation clean
 
 $(VENV)/.installed: requirements.txt
 	$(PY) -m venv $(VENV)
@@ -28,6 +28,11 @@ bench: setup
 
 test: setup
 	$(VPY) -m pytest -q test
+
+# Mutation score of observers/, controllers/, models/ against the unit tests (slow: hours; not part of `test`).
+mutation: setup
+	$(VPY) -m pip install -q -r tools/requirements-mutation.txt
+	$(VPY) tools/mutation_score.py
 
 clean:
 	rm -rf build install log bags/*_2*
