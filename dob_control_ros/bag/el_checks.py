@@ -454,9 +454,10 @@ def phantom_tables(reports):
     for j in ('joint1', 'joint3'):
         out.append(f'| RMS error {j} | ' + ' | '.join(_e(rows[k][1].get(f'estimation_rms_{j}')) for k in dob) + ' |')
     out.append('| RMS lumped disturbance joint3 | ' + ' | '.join(_e(rows[k][1].get('disturbance_rms_joint3')) for k in dob) + ' |')
-    out += ['', 'Loops (from the bag; controller: its command stamps; plant: its samples as received by the recorder)',
+    out += ['', 'Loops (wall clock, from the bag: the controller\'s commands and the plant\'s samples as the recorder '
+            'received them; in lockstep the simulated time falls behind the wall clock by the last column)',
             '', '| run | control rate [Hz] | period p50 / p99 / max [ms] | late (> 1.5 T) | '
-            'plant rate [Hz] | robot paused (sim clock) [s] | checks |', '|---|---|---|---|---|---|---|']
+            'plant rate [Hz] | simulated time behind [s] | checks |', '|---|---|---|---|---|---|---|']
     for k in order:
         name, m, ok = rows[k]
         ms = [m.get(f'control_period_{q}_s') for q in ('p50', 'p99', 'max')]
