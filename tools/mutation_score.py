@@ -47,7 +47,8 @@ def write_config(dst, only, tests):
     lines += [f'    {p}' for p in only]
     lines += ['pytest_add_cli_args_test_selection =']
     lines += [f'    {t}' for t in tests if (dst / t).exists()]
-    lines += ['pytest_add_cli_args =', '    -p', '    no:cacheprovider', '']
+    lines += ['pytest_add_cli_args =', '    -p', '    no:cacheprovider']
+    lines += ['also_copy =', '    config/', '    urdf/', '']      # scenario files and the URDF the unit tests read
     cfg.write_text(text + '\n'.join(lines))
 
 
