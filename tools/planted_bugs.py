@@ -21,6 +21,10 @@ BUGS = {
     'mpc_input_set_tighter_than_configured': (
         'dob_control_ros/controllers/drmpc.py', '    wt = w / b\n', '    wt = w / (0.5 * b)\n',
         ['test/test_drmpc.py::test_command_reaches_the_diamond_vertex_the_error_asks_for']),
+    'mpc_turn_rate_halved_in_the_nlp': (
+        'dob_control_ros/controllers/drmpc.py', 'diamond_rows(U[k][0], U[k][1], par[5], p.a, p.b)',
+        'diamond_rows(U[k][0], U[k][1], par[5], p.a, 0.5 * p.b)',
+        ['test/test_drmpc.py::test_command_reaches_the_diamond_vertex_the_error_asks_for']),
     'mpc_diamond_margin_too_large': (
         'dob_control_ros/controllers/drmpc.py', 'DIAMOND_MARGIN = 1e-7', 'DIAMOND_MARGIN = 2e-2',
         ['test/test_drmpc.py::test_command_reaches_the_diamond_vertex_the_error_asks_for']),
