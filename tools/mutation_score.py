@@ -105,19 +105,19 @@ def report(work, only, diffs=True):
         by_mod[mod][status] += 1
         if status == 'survived':
             survivors[mod].append(name)
-    lines = ['| module | mutants | killed | timeout | survived (equivalent) | no tests | score | score without equivalents |',
-             '|---|---|---|---|---|---|---|---|']
+    lines = ['| module | mutants | killed | timeout | survived (equivalent) | no tests | score | score without equivalents | not run yet |',
+             '|---|---|---|---|---|---|---|---|---|']
     folders = defaultdict(lambda: defaultdict(int))
     for mod in sorted(by_mod):
         c = by_mod[mod]
         eq = sum(1 for n in survivors[mod] if n in equiv)
-        total = sum(c.values()) - c['skipped']
+        total = sum(c.values()) - c['skipped'] - c['not checked']     # not checked: the run is still going
         row = dict(total=total, killed=c['killed'] + c['caught by type check'], timeout=c['timeout'],
-                   survived=c['survived'], equivalent=eq, no_tests=c['no tests'])
+                   survived=c['survived'], equivalent=eq, no_tests=c['no tests'], pending=c['not checked'])
         for k, v in row.items():
             folders[mod.split('/')[1]][k] += v
         lines.append(_row(mod, row))
-    lines.append('| **per folder** | | | | | | | |')
+    lines.append('| **per folder** | | | | | | | | |')
     for folder in sorted(folders):
         lines.append(_row(f'{folder}/', folders[folder], bold=True))
     print('\n'.join(lines))
@@ -143,7 +143,7 @@ def _row(label, r, bold=False):
     score_eq = killed / denom if denom else float('nan')
     b = '**' if bold else ''
     return (f"| {b}{label}{b} | {r['total']} | {r['killed']} | {r['timeout']} | {r['survived']} ({r['equivalent']}) | "
-            f"{r['no_tests']} | {b}{100 * score:.1f} %{b} | {100 * score_eq:.1f} % |")
+            f"{r['no_tests']} | {b}{100 * score:.1f} %{b} | {100 * score_eq:.1f} % | {r.get('pending', 0)} |")
 
 
 def main(argv=None):
