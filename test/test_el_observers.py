@@ -604,6 +604,27 @@ def test_ctc_rejects_bad_gains_and_damping_torque():
     np.testing.assert_array_equal(damping_torque([float('inf'), 1.0], 0.5), np.zeros(2))
     np.testing.assert_allclose(damping_torque([2.0, -1.0], [0.5, 0.1]), [-1.0, 0.1])
     np.testing.assert_allclose(damping_torque([4.0, -1.0], 0.5, torque_limit=1.5), [-1.5, 0.5])
+    np.testing.assert_allclose(damping_torque([-4.0, 1.0], 0.5, torque_limit=1.5), [1.5, -0.5])   # both clip sides
+    safe = damping_torque([np.nan, 1.0], 0.5)
+    assert safe.shape == (2,) and safe.dtype == np.float64         # a torque vector, also for an unusable state
+    # Each refusal names what is wrong (the node's message to the user is this text).
+    for kw, text in ((dict(kp=[1.0, 2.0, 3.0], kd=1.0), '^CTC gain K_p has 3 values'),
+                     (dict(kp=1.0, kd=[1.0, 0.0]), r'^CTC gain K_d must be > 0'),
+                     (dict(kp=1.0, kd=1.0, torque_limit=[1.0, 2.0, 3.0]), '^torque limit has 3 values'),
+                     (dict(kp=1.0, kd=1.0, gain_space='joint'), "^CTC gain_space must be one of .*'joint'")):
+        with pytest.raises(ValueError, match=text):
+            ComputedTorqueController(model, **kw)
+
+
+def test_ctc_default_gain_space_is_the_acceleration_form():
+    """The default is the corrected (43): tau_n = M (q_r'' - K_p e - K_d e') + N."""
+    model = arm()
+    ctc = ComputedTorqueController(model, [30.0, 20.0], [5.0, 4.0])
+    assert ctc.gain_space == 'acceleration'
+    q, qd, qr, qdr, qddr = np.array([0.2, 0.9]), np.array([0.1, -0.3]), np.array([0.1, 1.0]), np.zeros(2), np.ones(2)
+    expect = model.mass_matrix(q) @ (qddr - [30.0, 20.0] * (q - qr) - [5.0, 4.0] * (qd - qdr)) + \
+        model.nonlinear_effects(q, qd)
+    np.testing.assert_allclose(ctc.nominal_torque(q, qd, qr, qdr, qddr), expect, rtol=1e-12)
 
 
 # =========================================================================== 6. teleoperation

@@ -7,8 +7,8 @@
 It copies the tracked files (git ls-files) into a scratch folder, runs mutmut there (every mutant of a function
 is tried against the unit tests that call that function; mutmut stops at the first failing test), and prints
 per module: mutants, killed, survived, timeouts, no covering test, the score killed / (all - skipped), and
-every surviving mutant with its diff. Surviving mutants listed in tools/mutation_equivalents.yaml are shown
-with the reason they are equivalent (behaviour the tests cannot and need not distinguish) and counted apart.
+every surviving mutant with its diff. Surviving mutants listed in tools/mutation_equivalents/ are shown with
+the reason they are equivalent (behaviour the tests cannot and need not distinguish) and counted apart.
 Slow (hours on 2 cores for the three folders): not part of `make test`.
 """
 import argparse
@@ -27,7 +27,7 @@ DEFAULT_ONLY = ['dob_control_ros/observers/*', 'dob_control_ros/controllers/*', 
 UNIT_TESTS = ['test/test_models_observers.py', 'test/test_drmpc.py', 'test/test_el_models.py',
               'test/test_el_observers.py', 'test/test_cnric.py', 'test/test_arm_contact.py', 'test/test_urdf_arm.py',
               'test/test_checks.py']
-EQUIVALENTS = ROOT / 'tools' / 'mutation_equivalents.yaml'
+EQUIVALENTS = ROOT / 'tools' / 'mutation_equivalents'          # one YAML per module: mutant name -> why
 
 
 def copy_tree(dst):
@@ -81,10 +81,11 @@ def module_of(mutant):
 
 
 def load_equivalents():
-    if not EQUIVALENTS.exists():
-        return {}
     import yaml
-    return yaml.safe_load(EQUIVALENTS.read_text()) or {}
+    out = {}
+    for f in sorted(EQUIVALENTS.glob('*.yaml')):
+        out.update(yaml.safe_load(f.read_text()) or {})
+    return out
 
 
 def diff_of(work, name):
@@ -122,7 +123,7 @@ def report(work, only, diffs=True):
         lines.append(_row(f'{folder}/', folders[folder], bold=True))
     print('\n'.join(lines))
     print('\nscore = (killed + timeout) / mutants; "without equivalents" leaves the survivors explained in '
-          'tools/mutation_equivalents.yaml out of the denominator.')
+          'tools/mutation_equivalents/ out of the denominator.')
     for mod in sorted(survivors):
         print(f'\n## surviving mutants in {mod} ({len(survivors[mod])})')
         for name in survivors[mod]:
