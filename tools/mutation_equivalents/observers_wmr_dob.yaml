@@ -18,7 +18,7 @@ dob_control_ros.observers.wmr_dob.xǁHarmonicDisturbanceObserverǁ__init____mutm
 dob_control_ros.observers.wmr_dob.xǁHarmonicDisturbanceObserverǁ__init____mutmut_45: dtype=float dropped (as mutmut_43)
 dob_control_ros.observers.wmr_dob.xǁHarmonicDisturbanceObserverǁ__init____mutmut_65: >-
   spectral radius < 1 -> <= 1: differs only at a radius of exactly 1.0, which eigenvalues computed in floating point
-  of any gain a user gives do not hit (the stability margin itself is tested with radius 0.8 and > 1)
+  of any gain a user gives do not hit (tested on both sides: the default poles accepted, poles -40..-43 refused)
 dob_control_ros.observers.wmr_dob.xǁHarmonicDisturbanceObserverǁreset__mutmut_4: dtype=float dropped (see above)
 dob_control_ros.observers.wmr_dob.xǁHarmonicDisturbanceObserverǁreset__mutmut_6: dtype=float dropped (see above)
 dob_control_ros.observers.wmr_dob.xǁHarmonicDisturbanceObserverǁreset__mutmut_13: >-
