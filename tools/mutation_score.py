@@ -26,7 +26,9 @@ DEFAULT_ONLY = ['dob_control_ros/observers/*', 'dob_control_ros/controllers/*', 
 # The unit tests of pure code: no node processes (those run the code in other processes, out of mutmut's reach).
 UNIT_TESTS = ['test/test_models_observers.py', 'test/test_drmpc.py', 'test/test_el_models.py',
               'test/test_el_observers.py', 'test/test_cnric.py', 'test/test_arm_contact.py', 'test/test_urdf_arm.py',
-              'test/test_checks.py', 'test/test_wmr_dob_edges.py']
+              'test/test_checks.py', 'test/test_wmr_dob_edges.py', 'test/test_el_dob_edges.py',
+              'test/test_teleop_edges.py', 'test/test_cnric_edges.py', 'test/test_drmpc_edges.py',
+              'test/test_gains_edges.py']
 EQUIVALENTS = ROOT / 'tools' / 'mutation_equivalents'          # one YAML per module: mutant name -> why
 
 
