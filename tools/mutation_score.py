@@ -30,6 +30,16 @@ UNIT_TESTS = ['test/test_models_observers.py', 'test/test_drmpc.py', 'test/test_
               'test/test_teleop_edges.py', 'test/test_cnric_edges.py', 'test/test_drmpc_edges.py',
               'test/test_gains_edges.py']
 EQUIVALENTS = ROOT / 'tools' / 'mutation_equivalents'          # one YAML per module: mutant name -> why
+# --recheck: the tests that re-try a module's survivors (the module's own test files; tools/mutation_check.py)
+RECHECK_TESTS = {
+    'dob_control_ros/observers/wmr_dob.py': ['test/test_wmr_dob_edges.py', 'test/test_models_observers.py'],
+    'dob_control_ros/observers/el_dob.py': ['test/test_el_dob_edges.py', 'test/test_el_observers.py'],
+    'dob_control_ros/controllers/ctc.py': ['test/test_el_observers.py'],
+    'dob_control_ros/controllers/teleop.py': ['test/test_teleop_edges.py', 'test/test_el_observers.py'],
+    'dob_control_ros/controllers/cnric.py': ['test/test_cnric_edges.py', 'test/test_cnric.py'],
+    'dob_control_ros/controllers/drmpc.py': ['test/test_drmpc_edges.py', 'test/test_drmpc.py'],
+    'dob_control_ros/controllers/gains.py': ['test/test_gains_edges.py'],
+}
 
 
 def copy_tree(dst):
@@ -96,9 +106,56 @@ def diff_of(work, name):
                      if line[:1] in '+-' and not line.startswith(('+++', '---')))
 
 
-def report(work, only, diffs=True):
+def recheck(work, results, equiv, only):
+    """Re-try the survivors (and mutants no test covered) that are not explained as equivalent against their
+    module's current test files (RECHECK_TESTS): tests written after the run count. Cached in the workdir per
+    mutant and per content of those test files. Returns {name: 'killed' | 'survived'}."""
+    import hashlib
+    sys.path.insert(0, str(ROOT / 'tools'))
+    from mutation_check import apply, change_of
+    cache_path = work / 'recheck.json'
+    cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
+    copy = work.parent / (work.name + '_recheck')
+    if copy.exists():
+        shutil.rmtree(copy)
+    copy.mkdir(parents=True)
+    copy_tree(copy)
+    out = {}
+    for name, status in sorted(results.items()):
+        mod = module_of(name)
+        tests = RECHECK_TESTS.get(mod)
+        if (status not in ('survived', 'no tests') or name in equiv or not tests
+                or not any(fnmatch.fnmatch(mod, p) for p in only)):
+            continue
+        digest = hashlib.sha256(b''.join((ROOT / t).read_bytes() for t in tests if (ROOT / t).exists())).hexdigest()
+        key = f'{name} {digest}'
+        if key not in cache:
+            path, old, new = change_of(work, name)
+            try:
+                original, mutated = apply(copy, path, old, new)
+            except ValueError:
+                cache[key] = 'unplaced'
+                continue
+            (copy / path).write_text(mutated)
+            try:
+                p = subprocess.run([sys.executable, '-m', 'pytest', '-x', '-q', '-p', 'no:cacheprovider',
+                                    *[t for t in tests if (copy / t).exists()]],
+                                   cwd=copy, capture_output=True, text=True, timeout=900)
+            finally:
+                (copy / path).write_text(original)
+            cache[key] = 'killed' if p.returncode == 1 else 'survived'
+            cache_path.write_text(json.dumps(cache, indent=0))
+            print(f'recheck {cache[key]:8s} {name}', flush=True)
+        out[name] = cache[key]
+    return out
+
+
+def report(work, only, diffs=True, rechecked=None):
     results = load_results(work)
     equiv = load_equivalents()
+    for name, verdict in (rechecked or {}).items():
+        if verdict == 'killed':
+            results[name] = 'killed'         # by a test written after the run (its module's current tests)
     by_mod = defaultdict(lambda: defaultdict(int))
     survivors = defaultdict(list)
     for name, status in sorted(results.items()):
@@ -106,14 +163,14 @@ def report(work, only, diffs=True):
         if not any(fnmatch.fnmatch(mod, p) for p in only):
             continue
         by_mod[mod][status] += 1
-        if status == 'survived':
+        if status in ('survived', 'no tests'):
             survivors[mod].append(name)
     lines = ['| module | mutants | killed | timeout | survived (equivalent) | no tests | score | score without equivalents | not run yet |',
              '|---|---|---|---|---|---|---|---|---|']
     folders = defaultdict(lambda: defaultdict(int))
     for mod in sorted(by_mod):
         c = by_mod[mod]
-        eq = sum(1 for n in survivors[mod] if n in equiv)
+        eq = sum(1 for n in survivors[mod] if n in equiv)       # survivors and uncovered mutants explained
         total = sum(c.values()) - c['skipped'] - c['not checked']     # not checked: the run is still going
         row = dict(total=total, killed=c['killed'] + c['caught by type check'], timeout=c['timeout'],
                    survived=c['survived'], equivalent=eq, no_tests=c['no tests'], pending=c['not checked'])
@@ -125,7 +182,9 @@ def report(work, only, diffs=True):
         lines.append(_row(f'{folder}/', folders[folder], bold=True))
     print('\n'.join(lines))
     print('\nscore = (killed + timeout) / mutants; "without equivalents" leaves the survivors explained in '
-          'tools/mutation_equivalents/ out of the denominator.')
+          'tools/mutation_equivalents/ out of the denominator; "no tests": mutants no unit test reaches (listed '
+          'with the survivors).' + (' Rechecked: survivors re-tried against their module\'s current tests.'
+                                   if rechecked else ''))
     for mod in sorted(survivors):
         print(f'\n## surviving mutants in {mod} ({len(survivors[mod])})')
         for name in survivors[mod]:
@@ -157,6 +216,8 @@ def main(argv=None):
     ap.add_argument('--resume', action='store_true', help='keep the workdir and mutmut\'s results (re-tests changes)')
     ap.add_argument('--report-only', action='store_true', help='only print the report of an earlier run')
     ap.add_argument('--no-diffs', action='store_true')
+    ap.add_argument('--recheck', action='store_true', help='re-try the unexplained survivors against their '
+                    "module's current tests (tests written after the run count; cached)")
     a = ap.parse_args(argv)
     only = a.only or DEFAULT_ONLY
     work = Path(a.workdir)
@@ -174,7 +235,8 @@ def main(argv=None):
         if code != 0:
             print(f'mutmut exited with {code}; the last lines of {log}:')
             print('\n'.join(log.read_text(errors='replace').splitlines()[-20:]))
-    report(work, only, diffs=not a.no_diffs)
+    rechecked = recheck(work, load_results(work), load_equivalents(), only) if a.recheck else None
+    report(work, only, diffs=not a.no_diffs, rechecked=rechecked)
     return 0
 
 
