@@ -117,7 +117,10 @@ class TeleopController(DobNode):
     # ---------------------------------------------------------------- inputs
     activation_wait_s = 10.0
 
+    active = False
+
     def activate(self):
+        self.active = True
         if self.state_mode:
             self.timer = self.create_timer(0.5 * self.p['state_timeout_s'], self.watchdog)
         else:
@@ -204,8 +207,7 @@ class TeleopController(DobNode):
             if s != self.channel_sent_ns or s == self.start_ns:
                 # Once per sample; the held start state's again each time it comes (the plant repeats it while
                 # braked): the other side may not have been listening yet.
-                self.channel_sent_ns = None
-                self.publish_own_channel(None)
+                self.publish_own_channel(None, repeat=True)
             other = s - self.period_ns if s > self.start_ns else s
             ch, fo = self.other_channel.get(other), self.other_wrench.get(other)
             if ch is None or fo is None:
@@ -225,7 +227,7 @@ class TeleopController(DobNode):
 
     @property
     def active_state_mode(self):
-        return self.state_mode and getattr(self, 'timer', None) is not None
+        return self.state_mode and self.active
 
     def watchdog(self):
         """trigger: state: report (not act: the lockstep plant applies the safe torque itself) when no step could
@@ -343,10 +345,10 @@ class TeleopController(DobNode):
         self.est_msg.wrench.force.x, self.est_msg.wrench.force.y = float(f_hat[0]), float(f_hat[1])
         self.pub_est(self.est_msg)
 
-    def publish_own_channel(self, now_ns):
+    def publish_own_channel(self, now_ns, repeat=False):
         """Send our own end-effector state from the newest sample even while we cannot control: each side
         needs the other's channel before it can (otherwise neither would ever start). now_ns None: no staleness
-        test (trigger: state, where the sample has just arrived)."""
+        test (trigger: state, where the sample has just arrived); repeat: also if this sample's was sent."""
         js = self.js
         s = stamp_to_ns(js.header.stamp)
         acc = self.truth.get(s)
@@ -357,10 +359,10 @@ class TeleopController(DobNode):
             return
         if now_ns is not None and (now_ns - s) * 1e-9 > self.p['state_timeout_s']:
             return
-        self.publish_channel(s, *self.side.cartesian_state(q, qd, qdd))
+        self.publish_channel(s, *self.side.cartesian_state(q, qd, qdd), repeat=repeat)
 
-    def publish_channel(self, stamp_ns, x, xd, xdd):
-        if self.state_mode and stamp_ns == self.channel_sent_ns:
+    def publish_channel(self, stamp_ns, x, xd, xdd, repeat=False):
+        if self.state_mode and stamp_ns == self.channel_sent_ns and not repeat:
             return                                       # sent when the sample was complete
         self.channel_sent_ns = stamp_ns
         m, pt = self.chan_msg, self.chan_pt
