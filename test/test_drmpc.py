@@ -118,10 +118,17 @@ def test_linear_rows_equal_fabs_definition():
     assert all(in_diamond(x, y, a, b) == f for x, y, f in zip(v[:500] - d[:500], w[:500], fab))
 
 
+@pytest.fixture(scope='module')
+def built():
+    """One MPC per horizon for the tests that solve from a reset (a CasADi build costs ~1 s)."""
+    return {N: make(N) for N in (80, 8)}
+
+
 @pytest.mark.parametrize('d_hat', [-3.0, -1.2, -0.5, 0.0, 0.25, 0.9, 1.5, 4.0])
 @pytest.mark.parametrize('N', [80, 8])
-def test_command_inside_diamond_for_any_d_hat(N, d_hat):
-    mpc = make(N)
+def test_command_inside_diamond_for_any_d_hat(built, N, d_hat):
+    mpc = built[N]
+    mpc.reset()                                       # as a fresh object: no warm start, rows off
     prm = mpc.params
     for p0, th0 in (([3.0, -2.0], 2.5), ([0.05, 0.0], 0.0), ([-1.0, 1.5], -3.0)):
         res = mpc.solve(p0, th0, U_R, d_hat)
@@ -146,8 +153,9 @@ VERTEX_CASES = [
 
 @pytest.mark.parametrize('case,vertex', VERTEX_CASES)
 @pytest.mark.parametrize('N', [80, 8])
-def test_command_reaches_the_diamond_vertex_the_error_asks_for(N, case, vertex):
-    mpc = make(N)
+def test_command_reaches_the_diamond_vertex_the_error_asks_for(built, N, case, vertex):
+    mpc = built[N]
+    mpc.reset()                                       # a cold solve, as from a fresh object
     p0, th0, d_hat = case
     res = mpc.solve(np.array(p0), th0, U_R, d_hat)
     assert res.fallback == 'none', res.status
