@@ -1,9 +1,20 @@
 import os
+import sys
 from glob import glob
 
 from setuptools import find_packages, setup
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from dob_control_ros import systems  # noqa: E402  (the registry: stdlib only, imports no node)
+
 package_name = 'dob_control_ros'
+# Every system's nodes come from the registry (systems/<name>/__init__.py); these are the shared tools.
+SHARED_SCRIPTS = [
+    'mcap_recorder = dob_control_ros.nodes.recorder_node:main',
+    'bag_player = dob_control_ros.nodes.player_node:main',
+    'scenario_runner = dob_control_ros.runner:main',
+    'offline_check = dob_control_ros.evaluation.checks:main',
+]
 
 setup(
     name=package_name,
@@ -23,19 +34,6 @@ setup(
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={
-        'console_scripts': [
-            'wmr_plant = sim_nodes.wmr_plant:main',
-            'virtual_leader = sim_nodes.virtual_leader:main',
-            'drmpc_controller = dob_control_ros.nodes.drmpc_controller:main',
-            'mcap_recorder = dob_control_ros.nodes.recorder_node:main',
-            'bag_player = dob_control_ros.nodes.player_node:main',
-            'el_plant = sim_nodes.el_plant:main',
-            'ctc_controller = dob_control_ros.nodes.ctc_controller:main',
-            'cnric_controller = dob_control_ros.nodes.cnric_controller:main',
-            'teleop_controller = dob_control_ros.nodes.teleop_controller:main',
-            'operator_environment = sim_nodes.operator_environment:main',
-            'scenario_runner = dob_control_ros.runner:main',
-            'offline_check = dob_control_ros.bag.checks:main',
-        ],
+        'console_scripts': systems.console_scripts() + SHARED_SCRIPTS,
     },
 )

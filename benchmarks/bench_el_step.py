@@ -46,7 +46,7 @@ from scipy.linalg import expm  # noqa: E402
 
 from dob_control_ros.controllers.ctc import ComputedTorqueController  # noqa: E402
 from dob_control_ros.controllers.teleop import FourChannelSide  # noqa: E402
-from dob_control_ros.el_setup import SinusoidReference, nu2_bound  # noqa: E402
+from dob_control_ros.systems.euler_lagrange.schema import SinusoidReference, nu2_bound  # noqa: E402
 from dob_control_ros.models.el import PhantomOmniModel, TwoLinkPlanarArm  # noqa: E402
 from dob_control_ros.observers.el_dob import EulerLagrangeNDOB, make_el_observer  # noqa: E402
 

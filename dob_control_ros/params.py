@@ -3,11 +3,18 @@
 ROS-free, so that the offline tools can rebuild a run's observers and models from its params.yaml with
 the same validation the nodes apply; nodes/common.py declares them with rclpy.
 """
+import difflib
 import math
 from dataclasses import dataclass
 from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
+
+
+def nearest(word, candidates):
+    """' (did you mean 'x'?)' for the closest candidate name, or '' (for errors about a misspelled key)."""
+    match = difflib.get_close_matches(str(word), sorted(set(map(str, candidates))), n=1, cutoff=0.6)
+    return f" (did you mean '{match[0]}'?)" if match else ''
 
 
 class ParameterError(ValueError):

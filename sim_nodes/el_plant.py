@@ -8,7 +8,7 @@ controller's nominal ones.
 
 Each tick (step_period) the plant integrates over the wall-clock time since the last tick with RK4
 substeps, holding the torque it latched at the previous tick, then latches the newest command and
-publishes joint_states and sim_truth (q'' and the disturbance torque; see el_interface). Commands are read once per
+publishes joint_states and sim_truth (q'' and the disturbance torque; see systems/euler_lagrange/interface.py). Commands are read once per
 cycle, as a robot's servo loop (or a ros2_control hardware interface) does: a command takes effect at
 the first plant tick after it arrives. A non-finite, wrong-sized or stale command is not applied: the
 plant applies the safe torque -D q' (zero torque plus damping) instead and counts it. The reported
@@ -27,7 +27,7 @@ from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from dob_control_ros import el_interface as iface
+from dob_control_ros.systems.euler_lagrange import interface as iface
 from dob_control_ros.models.contact import PlaneContact
 from dob_control_ros.models.el import PhantomOmniModel
 from dob_control_ros.models.friction import StribeckFriction
@@ -35,7 +35,7 @@ from dob_control_ros.nodes.common import (SIM_DONE_MARK, DobNode, LoopStats, Par
                                           declare_parameters,
                                           latched_depth, latest_only_qos, monotonic_s, ns_to_stamp, reliable_qos,
                                           run_node, stamp_to_ns)
-from dob_control_ros.el_setup import PLANT_PARAMS, make_model, per_joint
+from dob_control_ros.systems.euler_lagrange.schema import PLANT_PARAMS, make_model, per_joint
 
 class ElPlant(DobNode):
     events_executor = True   # 1 kHz: see nodes/common.make_executor

@@ -29,36 +29,13 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from sensor_msgs.msg import JointState
 
-from dob_control_ros import el_interface as iface
+from dob_control_ros.systems.euler_lagrange import interface as iface
 from dob_control_ros.models.el import TwoLinkPlanarArm
-from dob_control_ros.nodes.common import (latest_only_qos, DobNode, LoopStats, Param, ParameterError,
+from dob_control_ros.systems.euler_lagrange.schema import OPERATOR_PARAMS as PARAMS
+from dob_control_ros.nodes.common import (latest_only_qos, DobNode, LoopStats, ParameterError,
                                           declare_parameters, latched_depth,
                                           monotonic_s, ns_to_stamp, reliable_qos, run_node, stamp_to_ns)
 
-PARAMS = [
-    Param('period', 0.002, 'update period', 's', 1e-4, 1.0),
-    Param('master_prefix', '/master', 'master topics'),
-    Param('slave_prefix', '/slave', 'slave topics'),
-    Param('master_link_lengths', [0.5, 0.5], 'true master l1, l2 (kinematics)', 'm', 1e-4, 100.0, length=2),
-    Param('slave_link_lengths', [0.5, 0.5], 'true slave l1, l2 (kinematics)', 'm', 1e-4, 100.0, length=2),
-    Param('hand.mass', 11.6, 'M_h: only for f_h* (the mass itself is in the master plant)', 'kg', 0.0, 1e3),
-    Param('hand.damping', 17.0, 'B_h', 'N s/m', 0.0, 1e5),
-    Param('hand.stiffness', 243.0, 'K_h', 'N/m', 0.0, 1e6),
-    Param('environment.damping', 5.0, 'B_e', 'N s/m', 0.0, 1e5),
-    Param('environment.stiffness', 1.0, 'K_e', 'N/m', 0.0, 1e6),
-    Param('environment.force', [0.0, 0.0], 'f_e*', 'N', -1e4, 1e4, length=2),
-    Param('motion.joint1_deg', 30.0, 'master joint 1 held at', 'deg', -360.0, 360.0),
-    Param('motion.joint2_start_deg', 45.0, 'master joint 2 from', 'deg', -360.0, 360.0),
-    Param('motion.joint2_end_deg', 81.5, 'master joint 2 to', 'deg', -360.0, 360.0),
-    Param('motion.start_s', 2.0, 'move starts', 's', 0.0, 1e4),
-    Param('motion.end_s', 6.0, 'move ends', 's', 0.0, 1e4),
-    Param('state_timeout_s', 0.25, 'a robot state older than this: send zero force (0.25 s: longer than the '
-          'host stalls of this machine)', 's', 1e-4, 10.0),
-    Param('target_publish_every', 10, 'publish /operator/hand_target every N updates', '', 1, 100000),
-    Param('trigger', 'timer', "'timer': on our own timer, from the newest robot states (wall clock); 'state': "
-          "answer each robot state with its wrench, stamped with that state's stamp (for plants in lockstep, which "
-          "wait for it); time zero is then the master's first state", choices=('timer', 'state')),
-]
 
 
 def quintic(s):

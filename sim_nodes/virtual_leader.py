@@ -4,17 +4,10 @@ import numpy as np
 from nav_msgs.msg import Odometry
 
 from dob_control_ros.models.unicycle import leader_closed_form
-from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, Param, declare_parameters, monotonic_s,
+from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, declare_parameters, monotonic_s,
                                           ns_to_stamp, reliable_qos, run_node, yaw_to_quaternion)
-from dob_control_ros.wmr_interface import LEADER_ODOM, ODOM_FRAME
-
-PARAMS = [
-    Param('v_r', 0.3, 'leader linear velocity', 'm/s', -5.0, 5.0),
-    Param('w_r', 0.1, 'leader angular velocity', 'rad/s', -10.0, 10.0),
-    Param('initial_pose', [0.0, 0.0, 0.0], 'leader initial pose [x, y, theta]', 'm, m, rad', -1e3, 1e3, length=3),
-    Param('publish_period', 0.01, 'publish period', 's', 0.001, 1.0),
-    Param('frame_id', ODOM_FRAME, 'odometry frame'),
-]
+from dob_control_ros.systems.wheeled_robot.schema import LEADER_PARAMS as PARAMS
+from dob_control_ros.systems.wheeled_robot.interface import LEADER_ODOM
 
 
 class VirtualLeader(DobNode):

@@ -17,38 +17,12 @@ from nav_msgs.msg import Odometry
 from dob_control_ros.models.disturbances import (BandLimitedNoise, HarmonicDisturbance,
                                                  SmoothSquareDisturbance, SumDisturbance)
 from dob_control_ros.models.unicycle import follower_rate, rk4_step, wrap_angle
-from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, Param, ParameterError, command_health,
+from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, ParameterError, command_health,
                                           declare_parameters, monotonic_s,
                                           ns_to_stamp, reliable_qos, run_node, stamp_to_ns,
                                           yaw_to_quaternion)
-from dob_control_ros.wmr_interface import CMD_VEL, ODOM_FRAME, ROBOT_ODOM, TRUE_DISTURBANCE
-
-
-PARAMS = [
-    Param('rho', 0.2, 'true head-point offset ahead of the wheel axle', 'm', 0.01, 2.0),
-    Param('step_period', 0.05, 'plant step and publish period (seed: delta = 0.05 or delta/5 = 0.01)', 's',
-          0.001, 1.0),
-    Param('integration_substeps', 10, 'RK4 substeps per plant step', '', 1, 1000),
-    Param('initial_pose', [-0.6, -0.8, 0.0], 'initial head-point pose [x, y, theta]', 'm, m, rad',
-          -1e3, 1e3, length=3),
-    Param('cmd_timeout_s', 0.5, 'a command older than this is not applied (zero velocity); 0 = off', 's',
-          0.0, 10.0),
-    Param('max_step_s', 2.0, 'longest interval integrated at once after a stall (longer: the plant\'s time '
-          'lags the clock)', 's', 0.001, 10.0),
-    Param('frame_id', ODOM_FRAME, 'odometry frame'),
-    Param('child_frame_id', 'head_point', 'frame of the published point'),
-    Param('disturbance.harmonic_amplitudes', [0.2, 0.1], 'amplitudes A_i of sum A_i sin(c_i t + phi_i)',
-          'm/s', -10.0, 10.0),
-    Param('disturbance.harmonic_frequencies', [1.0, 2.0], 'frequencies c_i', 'rad/s', 0.0, 1e3),
-    Param('disturbance.harmonic_phases', [0.0, 0.5], 'phases phi_i', 'rad', -10.0, 10.0),
-    Param('disturbance.unknown_amplitude', 0.0, 'amplitude of the smooth square wave (no known frequency)',
-          'm/s', -10.0, 10.0),
-    Param('disturbance.unknown_period', 7.0, 'period of the smooth square wave', 's', 0.01, 1e4),
-    Param('disturbance.noise_std', 0.0, 'std of the band-limited Gaussian noise', 'm/s', 0.0, 10.0),
-    Param('disturbance.noise_bandwidth_hz', 0.5, 'noise low-pass cut-off', 'Hz', 0.001, 50.0),
-    Param('disturbance.noise_bound', 0.3, 'noise clipped to +/- this', 'm/s', 0.0, 10.0),
-    Param('disturbance.noise_seed', 1, 'noise generator seed (runs are reproducible)', '', 0, 2**31 - 1),
-]
+from dob_control_ros.systems.wheeled_robot.schema import WMR_PLANT_PARAMS as PARAMS
+from dob_control_ros.systems.wheeled_robot.interface import CMD_VEL, ROBOT_ODOM, TRUE_DISTURBANCE
 
 
 def make_disturbance(p):

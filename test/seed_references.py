@@ -107,9 +107,10 @@ def replay_wmr_with_reference(msgs, params):
     """Run the seed-000 reference over a recorded run with the controller's per-tick protocol (the CONTRACT in
     bag/observer_replay.py: events, the odometry sample, observer_dt and observer_u of each tick); returns
     (reference estimates, recorded estimates) as arrays."""
-    from dob_control_ros import wmr_interface as wi
-    from dob_control_ros.bag.observer_replay import (get_path, node_params, odom_to_xi, parse_float, sort_by_tick,
-                                                     status_dicts, stamp_ns)
+    from dob_control_ros.systems.wheeled_robot import interface as wi
+    from dob_control_ros.evaluation.metrics import stamp_ns
+    from dob_control_ros.evaluation.params import get_path, node_params, parse_float
+    from dob_control_ros.systems.wheeled_robot.observer_replay import odom_to_xi, sort_by_tick, status_dicts
     from dob_control_ros.observers.wmr_dob import make_wmr_observer
     cp = node_params(params, 'drmpc_controller')
     kind = get_path(cp, 'observer.type')
@@ -178,10 +179,10 @@ def replay_ctc_with_reference(msgs, params, controller='phantom_controller'):
     messages: the sample each tick used, by stamp), with the plant-reported effort as the applied torque;
     returns (reference estimates, recorded estimates) as (ticks x joints) arrays. alpha = alpha_d nu_2 with nu_2
     the largest eigenvalue of M over the reference, recomputed here on a fine grid."""
-    from dob_control_ros import el_interface as iface
-    from dob_control_ros.bag.el_checks import flat_params
-    from dob_control_ros.bag.observer_replay import stamp_ns
-    from dob_control_ros.el_setup import CTC_PARAMS, SinusoidReference, make_model, per_joint
+    from dob_control_ros.systems.euler_lagrange import interface as iface
+    from dob_control_ros.evaluation.params import flat_params
+    from dob_control_ros.evaluation.metrics import stamp_ns
+    from dob_control_ros.systems.euler_lagrange.schema import CTC_PARAMS, SinusoidReference, make_model, per_joint
     cp = flat_params(params, controller, CTC_PARAMS)
     assert cp['observer.type'] == 'ndob' and cp['observer.alpha'] == 0.0 and cp['observer.nu2'] == 0.0
     model = make_model(cp)

@@ -1,6 +1,6 @@
 """Seed 001 arm pieces without ROS: the compliant half-space contact (models/contact.py), the contact
 point kinematics, armature and parametric perturbation of PinocchioModel, the URDF-based model set-up
-from parameters (el_setup), and the batched C-NRIC telemetry layout (el_interface)."""
+from parameters (systems/*/schema.py), and the batched C-NRIC telemetry layout (interface.py)."""
 import math
 import os
 
@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from dob_control_ros import el_interface as iface
-from dob_control_ros.el_setup import CNRIC_PARAMS, PLANT_PARAMS, cnric_interval, cnric_timing, make_model
+from dob_control_ros.systems.euler_lagrange import interface as iface
+from dob_control_ros.systems.arm_cnric.schema import CNRIC_PARAMS, cnric_interval, cnric_timing
+from dob_control_ros.systems.euler_lagrange.schema import PLANT_PARAMS, make_model
 from dob_control_ros.models.contact import PlaneContact
 from dob_control_ros.models.pinocchio_model import PinocchioModel, perturbed_inertias
 from dob_control_ros.params import ParameterError

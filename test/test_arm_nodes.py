@@ -20,12 +20,12 @@ from std_msgs.msg import Float64MultiArray
 
 from ros_harness import ROOT, node_env, ros_arg_value, unique_domain_id
 from test_el_nodes import ElNode, feed_until, quiet_probe, statuses
-from dob_control_ros import el_interface as iface
-from dob_control_ros.el_setup import PLANT_PARAMS, make_model
+from dob_control_ros.systems.euler_lagrange import interface as iface
+from dob_control_ros.systems.euler_lagrange.schema import PLANT_PARAMS, make_model
 from dob_control_ros.models.pinocchio_model import PinocchioModel
 from dob_control_ros.nodes.common import READY_MARK, ns_to_stamp, stamp_to_ns
 
-CNRIC = 'dob_control_ros.nodes.cnric_controller'
+CNRIC = 'dob_control_ros.systems.arm_cnric.cnric_controller'
 PLANT = 'sim_nodes.el_plant'
 BASE = ROOT / 'config' / 'arm_base.yaml'
 URDF = ROOT / 'urdf' / 'ur5_class_arm.urdf'

@@ -16,10 +16,12 @@ import numpy as np
 import pytest
 import yaml
 
-from dob_control_ros import wmr_interface as wi
-from dob_control_ros.bag import checks
-from dob_control_ros.bag.observer_replay import replay_wmr_observer
-from dob_control_ros.bag import plots
+from dob_control_ros.systems.wheeled_robot import interface as wi
+from dob_control_ros.evaluation import checks
+from dob_control_ros.systems.wheeled_robot import checks as wmr_checks
+from dob_control_ros.systems.wheeled_robot.observer_replay import replay_wmr_observer
+from dob_control_ros.evaluation import plots as plot_machinery
+from dob_control_ros.systems.wheeled_robot import plots
 from dob_control_ros.observers.wmr_dob import make_wmr_observer
 
 REPO = Path(__file__).resolve().parents[1]
@@ -284,7 +286,7 @@ def make_run(run_dir, kind='dob1', checks_cfg=None, true_stamp_shift_ns=0,
 def dob1_run(tmp_path_factory):
     d = tmp_path_factory.mktemp('runs') / 'synthetic_dob1_20250101_000000'
     truth = make_run(d, 'dob1')
-    return d, truth, checks.compute_wmr_metrics(d)
+    return d, truth, wmr_checks.compute_wmr_metrics(d)
 
 
 # ----------------------------------------------------------------------------- metrics
@@ -305,7 +307,7 @@ def test_absolute_window_start_wins_over_the_fraction(tmp_path):
     """window_start_s: the same window start at any run length (the offset is 0.1 m before half the run and
     0.3 m after, so a window from 1 s mixes both)."""
     truth = make_run(tmp_path / 'w', 'dob1', checks_cfg={'window_start_fraction': 0.5, 'window_start_s': 1.0})
-    m = checks.compute_wmr_metrics(tmp_path / 'w')
+    m = wmr_checks.compute_wmr_metrics(tmp_path / 'w')
     assert m['window_start_s'] == 1.0
     inside = truth['offsets'][truth['t'] >= 1.0]
     assert 0 < np.sum(inside == 0.1) < inside.size
@@ -326,7 +328,7 @@ def test_estimation_known_error(dob1_run):
 def test_estimation_interpolates_unmatched_stamps(tmp_path):
     shift = 1_000_000
     truth = make_run(tmp_path / 'shifted', 'dob1', true_stamp_shift_ns=shift)
-    m = checks.compute_wmr_metrics(tmp_path / 'shifted')
+    m = wmr_checks.compute_wmr_metrics(tmp_path / 'shifted')
     # every estimate stamp misses the true stamps by 1 ms; the first one precedes them all
     assert m['estimation_excluded_samples'] == 1
     assert m['estimation_unmatched_stamps'] == N_TICKS - len(NONE_TICKS) - 1
@@ -345,7 +347,7 @@ def test_estimation_interpolates_unmatched_stamps(tmp_path):
 
 def test_estimation_with_no_observer_is_scored_against_zero(tmp_path):
     truth = make_run(tmp_path / 'none', 'none', publish_estimates=False)
-    m = checks.compute_wmr_metrics(tmp_path / 'none')
+    m = wmr_checks.compute_wmr_metrics(tmp_path / 'none')
     win = truth['t'] >= truth['w0']
     expect = math.sqrt(np.mean(truth['d_true'][win] ** 2))
     assert m['estimation_rms'] == pytest.approx(expect, rel=1e-12)
@@ -398,7 +400,7 @@ def test_input_rejections_at_start_are_counted_apart(tmp_path):
     with open(run / 'params.yaml', 'w') as f:
         yaml.safe_dump({'scenario_runner': {'ros__parameters': {'checks': {}}},
                         'drmpc_controller': {'ros__parameters': {'control_period': 0.05}}}, f)
-    m = checks.compute_wmr_metrics(run)
+    m = wmr_checks.compute_wmr_metrics(run)
     assert m['input_rejections'] == 1                        # tick 7
     assert m['input_rejections_at_start'] == 4 and m['input_rejections_at_start_not_missing'] == 1
     assert m['input_wait_at_start_s'] == pytest.approx(4 * DT_NS * 1e-9, abs=1e-12)
@@ -496,12 +498,24 @@ def test_replay_not_replayable_is_null_and_fails(tmp_path):
     d = tmp_path / 'noobs'
     make_run(d, 'dob1', checks_cfg={'max_observer_replay_max_abs_diff': 1e-9})
     p = yaml.safe_load((d / 'params.yaml').read_text())
-    del p['drmpc_controller']['ros__parameters']['control_period']
+    p['drmpc_controller']['ros__parameters']['observer']['dob1_gain'] = 100.0     # >= 2/delta: refused
     (d / 'params.yaml').write_text(yaml.safe_dump(p))
     report = checks.run_checks(d, plots=False)
     assert report['metrics']['observer_replay_max_abs_diff'] is None
-    assert report['metrics']['observer_replay_error']
+    assert 'observer parameters invalid' in report['metrics']['observer_replay_error']
     assert not report['passed']
+
+
+def test_replay_uses_the_nodes_defaults_for_parameters_the_scenario_left_out(tmp_path):
+    """A scenario without control_period ran the node at its declared default (0.05 s): the re-run uses the
+    same schema default and reproduces the run (it used to refuse: its own default disagreed)."""
+    d = tmp_path / 'default_period'
+    make_run(d, 'dob1', checks_cfg={'max_observer_replay_max_abs_diff': 1e-9})
+    p = yaml.safe_load((d / 'params.yaml').read_text())
+    assert p['drmpc_controller']['ros__parameters'].pop('control_period') == 0.05
+    (d / 'params.yaml').write_text(yaml.safe_dump(p))
+    report = checks.run_checks(d, plots=False)
+    assert report['metrics']['observer_replay_max_abs_diff'] == 0.0 and report['passed']
 
 
 # ----------------------------------------------------------------------------- CLI + plots
@@ -547,7 +561,7 @@ def test_cli_exit_codes(tmp_path, capsys):
 def test_module_entry_point(tmp_path):
     run = tmp_path / 'mod'
     make_run(run, 'dob1', checks_cfg=PASSING)
-    proc = subprocess.run([sys.executable, '-m', 'dob_control_ros.bag.checks', str(run),
+    proc = subprocess.run([sys.executable, '-m', 'dob_control_ros.evaluation.checks', str(run),
                            '--no-plots'], cwd=str(REPO), capture_output=True, text=True,
                           timeout=60)
     if 'No module named' in proc.stderr and 'reader' in proc.stderr:
@@ -574,14 +588,14 @@ def test_plotted_check_window_ends_with_the_metrics_window(dob1_run):
     """The shaded window is the metrics window: it ends at the controller's last command (window_end_s), not
     at the last sample drawn (the plant coasts on after the controller stopped)."""
     d, _, m = dob1_run
-    params, msgs = checks._load(d)
-    _, series = checks._compute(params, msgs)
+    params, msgs = checks.load_run(d)
+    _, series = wmr_checks._compute(params, msgs)
     assert series['window_end_s'] == pytest.approx(m['window_end_s'], abs=1e-12)
     t = np.linspace(0.0, 10.0, 101)
-    assert plots.window_span(5.0, t, 8.0) == (5.0, 8.0)          # the samples go on to 10 s
-    assert plots.window_span(5.0, t, 12.0) == (5.0, 10.0)
-    assert plots.window_span(5.0, t) == (5.0, 10.0)
-    assert plots.window_span(None, t, 8.0) is None and plots.window_span(5.0, [], 8.0) is None
+    assert plot_machinery.window_span(5.0, t, 8.0) == (5.0, 8.0)          # the samples go on to 10 s
+    assert plot_machinery.window_span(5.0, t, 12.0) == (5.0, 10.0)
+    assert plot_machinery.window_span(5.0, t) == (5.0, 10.0)
+    assert plot_machinery.window_span(None, t, 8.0) is None and plot_machinery.window_span(5.0, [], 8.0) is None
 
 
 def test_plot_functions_take_arrays_and_survive_empty_input(tmp_path):
@@ -617,7 +631,7 @@ def test_runner_metrics_sidecar_is_merged(tmp_path):
 
 
 def test_observer_replay_cli_exit_codes(tmp_path):
-    from dob_control_ros.bag import observer_replay
+    from dob_control_ros.systems.wheeled_robot import observer_replay
     assert observer_replay.main([str(tmp_path / 'missing')]) == 2
     make_run(tmp_path / 'good', 'dob2')
     assert observer_replay.main([str(tmp_path / 'good'), '--csv', str(tmp_path / 'r.csv')]) == 0

@@ -60,15 +60,14 @@ def _clean_env(tmp, **extra):
 
 
 def _console_scripts():
-    """(name, 'module:function') from setup.py's entry_points, read with ast (setup.py is not run)."""
+    """(name, 'module:function') of every console script setup.py installs: the registry's (its systems' nodes)
+    and setup.py's SHARED_SCRIPTS (read with ast: setup.py is not run)."""
+    from dob_control_ros import systems
     tree = ast.parse((ROOT / 'setup.py').read_text(), 'setup.py')
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Dict):
-            for key, value in zip(node.keys, node.values):
-                if isinstance(key, ast.Constant) and key.value == 'console_scripts':
-                    specs = ast.literal_eval(value)
-                    return [tuple(part.strip() for part in spec.split('=', 1)) for spec in specs]
-    raise AssertionError('setup.py declares no console_scripts in entry_points')
+    shared = next((ast.literal_eval(n.value) for n in ast.walk(tree) if isinstance(n, ast.Assign)
+                   and any(isinstance(t, ast.Name) and t.id == 'SHARED_SCRIPTS' for t in n.targets)), None)
+    assert shared, 'setup.py declares no SHARED_SCRIPTS'
+    return [tuple(part.strip() for part in spec.split('=', 1)) for spec in systems.console_scripts() + shared]
 
 
 @pytest.fixture(scope='module')

@@ -19,13 +19,13 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from ros_harness import ROOT, NodeProcess, Probe, node_env, ros_arg_value, unique_domain_id
-from dob_control_ros import el_interface as iface
+from dob_control_ros.systems.euler_lagrange import interface as iface
 from dob_control_ros.models.el import PhantomOmniModel
 from dob_control_ros.nodes.common import READY_MARK, ns_to_stamp, stamp_to_ns
 
-CTC = 'dob_control_ros.nodes.ctc_controller'
+CTC = 'dob_control_ros.systems.euler_lagrange.ctc_controller'
 PLANT = 'sim_nodes.el_plant'
-TELEOP = 'dob_control_ros.nodes.teleop_controller'
+TELEOP = 'dob_control_ros.systems.euler_lagrange.teleop_controller'
 BASE = ROOT / 'config' / 'el_phantom_base.yaml'
 PREFIX = '/phantom'
 JS = iface.topic(PREFIX, iface.JOINT_STATES)

@@ -850,8 +850,8 @@ def test_teleop_ndob_69_70_estimate_the_disturbance_with_operator_and_environmen
 
 # =========================================================================== 7. the scenarios' designed gains
 def _scenario_controller(scenario, node):
-    from dob_control_ros.bag.el_checks import flat_params
-    from dob_control_ros.el_setup import CTC_PARAMS, SinusoidReference, make_model, per_joint
+    from dob_control_ros.evaluation.params import flat_params
+    from dob_control_ros.systems.euler_lagrange.schema import CTC_PARAMS, SinusoidReference, make_model, per_joint
     from dob_control_ros.runner import load_scenario
     cp = flat_params(load_scenario(scenario), node, CTC_PARAMS)
     model = make_model(cp)
@@ -861,11 +861,11 @@ def _scenario_controller(scenario, node):
 
 
 def test_phantom_ndob_gain_is_the_designed_alpha_minv():
-    """The PHANToM NDOB as the scenario builds it (el_setup.observer_from_params): L(q) = alpha M^-1(q) with
+    """The PHANToM NDOB as the scenario builds it (systems/euler_lagrange/schema.py observer_from_params): L(q) = alpha M^-1(q) with
     alpha = alpha_d nu_2 (32), alpha_d = 100 1/s and nu_2 = max eig M(q_r(t)) over the reference (README: 0.0080
     kg m^2, 417 1/s on joint 3). nu_2 is recomputed here on a finer grid of the reference; a gain several times
     lower than designed (the NDOB then still beats no DOB by far) fails."""
-    from dob_control_ros.el_setup import observer_from_params
+    from dob_control_ros.systems.euler_lagrange.schema import observer_from_params
     cp, model, ref = _scenario_controller('el_phantom_ndob', 'phantom_controller')
     assert cp['observer.type'] == 'ndob' and cp['observer.alpha_d'] == 100.0
     period = 2 * math.pi / 2.5132741228718345

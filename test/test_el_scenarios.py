@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dob_control_ros.bag.observer_replay import load_params, read_run
+from dob_control_ros.bag.run import load_params, read_run
 from scenario_helpers import assert_comparisons_pass, assert_passed, run_all
 from seed_references import replay_ctc_with_reference
 

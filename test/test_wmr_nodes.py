@@ -11,10 +11,10 @@ from nav_msgs.msg import Odometry
 
 from ros_harness import NodeProcess, Probe, unique_domain_id
 from dob_control_ros.nodes.common import ns_to_stamp, yaw_to_quaternion
-from dob_control_ros.wmr_interface import (CMD_VEL, DIAGNOSTICS, DISTURBANCE_ESTIMATE, LEADER_ODOM,
+from dob_control_ros.systems.wheeled_robot.interface import (CMD_VEL, DIAGNOSTICS, DISTURBANCE_ESTIMATE, LEADER_ODOM,
                                            MPC_STATUS, ROBOT_ODOM)
 
-CONTROLLER = 'dob_control_ros.nodes.drmpc_controller'
+CONTROLLER = 'dob_control_ros.systems.wheeled_robot.drmpc_controller'
 PLANT = 'sim_nodes.wmr_plant'
 
 

@@ -19,10 +19,10 @@ import numpy as np
 import pytest
 
 from ros_harness import ROOT, node_env, unique_domain_id
-from dob_control_ros.bag.observer_replay import load_params, read_run
+from dob_control_ros.bag.run import load_params, read_run
 from dob_control_ros.bag.reader import bag_info, read_bag
 from dob_control_ros.runner import list_scenarios
-from dob_control_ros.wmr_interface import CMD_VEL
+from dob_control_ros.systems.wheeled_robot.interface import CMD_VEL
 from scenario_helpers import assert_comparisons_pass, assert_passed, run_all
 from seed_references import replay_wmr_with_reference
 

@@ -38,20 +38,20 @@ BUGS = {
         '    def estimate(self, xi):\n        return 1e-3',
         ['test/test_models_observers.py']),
     'checks_no_interpolation_of_true_disturbance': (
-        'dob_control_ros/bag/checks.py',
+        'dob_control_ros/systems/wheeled_robot/checks.py',
         'd = float(np.interp(float(s - tn[0]), (tn - tn[0]).astype(float), tv))',
         'd = float(tv[max(0, np.searchsorted(tn, s) - 1)])',
         ['test/test_checks.py::test_estimation_interpolates_unmatched_stamps']),
     'checks_count_start_up_wait_as_rejections': (
-        'dob_control_ros/bag/checks.py', "m['input_rejections'] = int(np.count_nonzero(~ok[first_ok:]))",
+        'dob_control_ros/systems/wheeled_robot/checks.py', "m['input_rejections'] = int(np.count_nonzero(~ok[first_ok:]))",
         "m['input_rejections'] = int(np.count_nonzero(~ok))",
         ['test/test_checks.py::test_input_rejections_at_start_are_counted_apart']),
     'plot_window_runs_past_the_last_command': (
-        'dob_control_ros/bag/plots.py', '        end = min(end, float(window_end_s))', '        end = end',
+        'dob_control_ros/evaluation/plots.py', '        end = min(end, float(window_end_s))', '        end = end',
         ['test/test_checks.py::test_plotted_check_window_ends_with_the_metrics_window']),
     # seed 003
     'ndob_gain_four_times_lower': (
-        'dob_control_ros/el_setup.py', "alpha = p['observer.alpha_d'] * nu2_bound(p, model, ref)",
+        'dob_control_ros/systems/euler_lagrange/schema.py', "alpha = p['observer.alpha_d'] * nu2_bound(p, model, ref)",
         "alpha = 0.25 * p['observer.alpha_d'] * nu2_bound(p, model, ref)",
         ['test/test_el_observers.py::test_phantom_ndob_gain_is_the_designed_alpha_minv']),
     'ndob_sign_slip_on_the_torque': (

@@ -26,7 +26,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from dob_control_ros.controllers.ctc import damping_torque
 from dob_control_ros.models.unicycle import yaw_from_quaternion
 from dob_control_ros.params import Param, ParameterError  # noqa: F401  (re-exported for the nodes)
-from dob_control_ros.wmr_interface import DIAGNOSTICS
+
+DIAGNOSTICS = '/diagnostics'   # every node's health (diagnostic_msgs/DiagnosticArray)
 
 # Exit code of a node that refused to start because of a bad parameter.
 EXIT_BAD_PARAMETER = 2

@@ -17,12 +17,12 @@ import numpy as np
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from dob_control_ros import el_interface as iface
+from dob_control_ros.systems.euler_lagrange import interface as iface
 from dob_control_ros.controllers.ctc import ComputedTorqueController, damping_torque
 from dob_control_ros.nodes.common import (LoopStats, ParameterError, StateTriggeredController, check_joint_state,
                                           declare_parameters, latched_depth, latest_only_qos, monotonic_s, ns_to_stamp,
                                           observer_controller_health, reliable_qos, run_node, stamp_to_ns)
-from dob_control_ros.el_setup import (CTC_PARAMS, SinusoidReference, make_model, observer_from_params,
+from dob_control_ros.systems.euler_lagrange.schema import (CTC_PARAMS, SinusoidReference, make_model, observer_from_params,
                                       per_joint)
 
 class CtcController(StateTriggeredController):

@@ -1,6 +1,6 @@
 """Offline metrics of the Euler-Lagrange runs (seed 003): the CTC + DOB experiment (system 'el_ctc')
-and the NDOB 4-channel teleoperation (system 'teleop'). Called by bag/checks.py (thresholds, report,
-CLI); no rclpy in here.
+and the NDOB 4-channel teleoperation (system 'teleop'). Called through the registry by evaluation/checks.py
+(thresholds, report, CLI); no rclpy in here.
 
 The lumped disturbance an observer should estimate is computed from the bag and the controller's
 nominal model: at a plant sample (q, q', effort from P/joint_states, q'' from P/sim_truth),
@@ -20,50 +20,18 @@ them (a plant with clock: sim stamps in simulated time).
 """
 import numpy as np
 
-from dob_control_ros import el_interface as iface
-from dob_control_ros.bag.observer_replay import flatten_dotted, node_params, stamp_ns
-from dob_control_ros.el_setup import (CTC_PARAMS, PLANT_PARAMS, TELEOP_PARAMS, SinusoidReference,
-                                      make_model, observer_from_params, per_joint)
-
-LATE_FACTOR = 1.5
+from dob_control_ros.evaluation.metrics import finite_or_none as _f, loop_timing, message_counts, stamp_ns
+from dob_control_ros.evaluation.params import flat_params
+from dob_control_ros.evaluation.report import fmt_sig as _e, report_kind, runs_of_kind, verdict_cell
+from dob_control_ros.systems.euler_lagrange import interface as iface
+from dob_control_ros.systems.euler_lagrange.schema import (CTC_PARAMS, PLANT_PARAMS, TELEOP_PARAMS, SinusoidReference,
+                                                           make_model, observer_from_params, per_joint)
 
 
 # --------------------------------------------------------------------------- helpers
-def flat_params(params, node, declared):
-    """A node's effective parameters: declared defaults overlaid with the run's params.yaml values,
-    with nested maps flattened to dotted names (what declare_parameters returns in the node)."""
-    return flatten_dotted(node_params(params, node), out={p.name: p.default for p in declared})
-
-
 def _rms(x, axis=0):
     x = np.asarray(x, dtype=float)
     return np.sqrt(np.nanmean(x ** 2, axis=axis)) if x.size else np.nan
-
-
-def _f(x):
-    return None if x is None or not np.isfinite(x) else float(x)
-
-
-def timing(times_s, period, prefix):
-    """Rate and period statistics of a fixed-rate loop from its tick times (s). late: a period longer than
-    LATE_FACTOR periods; late_one_period / on_time: longer / not longer than 2 periods (the tick came at
-    least one period late)."""
-    t = np.sort(np.asarray(times_s, dtype=float))
-    out = {f'{prefix}_{k}': None for k in ('rate_hz', 'period_p50_s', 'period_p99_s', 'period_max_s',
-                                           'jitter_p99_s', 'late_fraction', 'late_one_period_fraction',
-                                           'on_time_fraction', 'ticks')}
-    out[f'{prefix}_ticks'] = int(t.size)
-    if t.size < 3:
-        return out
-    d = np.diff(t)
-    out.update({f'{prefix}_rate_hz': (t.size - 1) / float(t[-1] - t[0]),
-                f'{prefix}_period_p50_s': float(np.median(d)), f'{prefix}_period_p99_s': float(np.percentile(d, 99)),
-                f'{prefix}_period_max_s': float(np.max(d)),
-                f'{prefix}_jitter_p99_s': float(np.percentile(np.abs(d - period), 99)),
-                f'{prefix}_late_fraction': float(np.mean(d > LATE_FACTOR * period)),
-                f'{prefix}_late_one_period_fraction': float(np.mean(d > 2.0 * period)),
-                f'{prefix}_on_time_fraction': float(np.mean(d <= 2.0 * period))})
-    return out
 
 
 def _stamps(items):
@@ -91,10 +59,6 @@ def held_torque(true_model, q, qd, qdd, tau_phys, f_ext=None):
     if f_ext is not None:
         rhs = rhs - true_model.jacobian(q).T @ f_ext
     return rhs
-
-
-def message_counts(msgs):
-    return {t: len(v) for t, v in msgs.items()}
 
 
 def applied_vs_commanded(js_msgs, tau_of):
@@ -199,7 +163,7 @@ def compute_ctc(run_dir, params, msgs, cfg):
     # they answer, in the plant's simulated time).
     cmds = msgs.get(iface.topic(prefix, iface.JOINT_COMMANDS), [])
     cmd_t = np.array([lt for lt, _ in cmds], dtype=float) * 1e-9
-    metrics.update(timing(cmd_t, period, 'control'))
+    metrics.update(loop_timing(cmd_t, period, 'control'))
     metrics.update(applied_vs_commanded(msgs.get(iface.topic(prefix, iface.JOINT_STATES), []),
                                         {stamp_ns(c): np.array(c.effort) for _, c in cmds}))
     # Rejected inputs after the first good one (before it the plant may not be up yet).
@@ -208,11 +172,11 @@ def compute_ctc(run_dir, params, msgs, cfg):
                                           if not np.all(np.isfinite(m.points[0].positions))))
     metrics['state_age_p50_s'] = _f(np.median(age)) if age.size else None
     metrics['state_age_p99_s'] = _f(np.percentile(age, 99)) if age.size else None
-    metrics.update(timing(np.array(sorted(js)) * 1e-9, pp['step_period'], 'plant'))
+    metrics.update(loop_timing(np.array(sorted(js)) * 1e-9, pp['step_period'], 'plant'))
     # With the plant's simulated clock its stamps pause during host stalls; the receive times of its
     # samples at the recorder show the wall-clock loop, and the lag is how long the robot was paused.
     recv = np.array([lt for lt, _ in msgs.get(iface.topic(prefix, iface.JOINT_STATES), [])], dtype=float) * 1e-9
-    metrics.update(timing(recv, pp['step_period'], 'plant_received'))
+    metrics.update(loop_timing(recv, pp['step_period'], 'plant_received'))
     st = np.array(sorted(js), dtype=float) * 1e-9
     if recv.size > 1 and st.size > 1:
         metrics['plant_sim_time_lag_s'] = float((recv[-1] - recv[0]) - (st[-1] - st[0]))
@@ -262,25 +226,6 @@ def replay_ctc_observer(cp, nom, msgs, prefix):
         compared += 1
     return {'observer_replay_max_abs_diff': worst if compared and not missing else None,
             'observer_replay_compared': compared, 'observer_replay_missing_states': missing}
-
-
-# --------------------------------------------------------------------------- dispatch
-def compute(system, run_dir, params, msgs):
-    """(metrics, series, plot function) for bag/checks.run_checks."""
-    from dob_control_ros.bag.checks import checks_config
-    from dob_control_ros.bag import el_plots
-    cfg = checks_config(params)
-    if system == 'el_ctc':
-        metrics, series = compute_ctc(run_dir, params, msgs, cfg)
-        return metrics, series, el_plots.make_ctc_plots if series else None
-    if system == 'teleop':
-        metrics, series = compute_teleop(run_dir, params, msgs, cfg)
-        return metrics, series, el_plots.make_teleop_plots
-    if system == 'arm_cnric':
-        from dob_control_ros.bag.arm_checks import compute_arm
-        metrics, series = compute_arm(run_dir, params, msgs, cfg)
-        return metrics, series, el_plots.make_arm_plots if series else None
-    raise ValueError(f"unknown scenario_runner.system {system!r} (wmr, el_ctc, teleop, arm_cnric)")
 
 
 # --------------------------------------------------------------------------- teleoperation
@@ -386,9 +331,9 @@ def compute_teleop(run_dir, params, msgs, cfg):
         # The loops' wall-clock ticks: when the commands reached the recorder (with trigger: state they are
         # stamped with the state they answer, in simulated time). Plant steps: its distinct state stamps.
         cmds = msgs.get(iface.topic(p['topic_prefix'], iface.JOINT_COMMANDS), [])
-        metrics.update({f'{k}_{side}': v for k, v in timing(
+        metrics.update({f'{k}_{side}': v for k, v in loop_timing(
             np.array([lt for lt, _ in cmds], dtype=float) * 1e-9, cp['control_period'], 'control').items()})
-        metrics.update({f'{k}_{side}': v for k, v in timing(
+        metrics.update({f'{k}_{side}': v for k, v in loop_timing(
             np.unique(_stamps(msgs.get(iface.topic(p['topic_prefix'], iface.JOINT_STATES), []))) * 1e-9,
             p['step_period'], 'plant').items()})
         # What the plant counted up to the controllers' last command: commands it refused or timed out on (in
@@ -412,26 +357,11 @@ def compute_teleop(run_dir, params, msgs, cfg):
 
 
 # --------------------------------------------------------------------------- suite tables
-def _system(rep):
-    return str(rep.get('params', {}).get('scenario_runner', {}).get('ros__parameters', {}).get('system', 'wmr'))
-
-
-def verdict_cell(rep):
-    """A suite table's checks cell: the verdict, and whether the (reported) wall-clock timing was met."""
-    if not rep.get('passed'):
-        return 'FAIL'
-    return 'PASS' if rep.get('timing_passed', True) else 'PASS (timing missed)'
-
-
-def _e(x, digits=3):
-    return '-' if x is None else f'{x:.{digits}g}' if abs(x) >= 1e-3 or x == 0 else f'{x:.{digits}e}'
-
-
 def phantom_tables(reports):
     """Markdown in the shape of the seed's Tables 2 and 3, from the el_ctc reports of a suite."""
     rows = {}
     for name, rep in reports.items():
-        if _system(rep) == 'el_ctc':
+        if report_kind(rep) == 'el_ctc':
             rows[rep['metrics'].get('observer', name)] = (name, rep['metrics'], verdict_cell(rep))
     if not rows:
         return ''
@@ -470,7 +400,7 @@ def phantom_tables(reports):
 
 
 def teleop_table(reports):
-    rows = [(name, rep['metrics'], verdict_cell(rep)) for name, rep in reports.items() if _system(rep) == 'teleop']
+    rows = [(name, rep['metrics'], verdict_cell(rep)) for name, rep in runs_of_kind(reports, 'teleop')]
     if not rows:
         return ''
     out = ['Teleoperation: RMS master-slave position error |x_m - x_s| [m], NDOB estimation error as joint torque '
@@ -486,3 +416,8 @@ def teleop_table(reports):
                    f"{_e(m.get('force_error_rms'))} | {_e(m.get('control_rate_hz_master'), 4)} / "
                    f"{_e(m.get('control_rate_hz_slave'), 4)} | {ok} |")
     return '\n'.join(out) + '\n'
+
+
+def suite_tables(reports, comparisons=None):
+    """The system's part of the suite summary: Tables 2/3 of the PHANToM runs, then the teleoperation."""
+    return '\n'.join(t for t in (phantom_tables(reports), teleop_table(reports)) if t)

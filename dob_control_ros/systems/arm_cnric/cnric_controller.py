@@ -6,7 +6,7 @@ State-triggered at the plant's rate (2 kHz): each new P/joint_states sample runs
 publishes P/joint_commands (effort = torque, stamp = the stamp of the state sample it answers, which a
 lockstep plant waits for). Every tick's telemetry
 (q_n, q_d, tau_c, tau_a, e_nr, lambda*, phi_n, G^T mu*, solve time, QP status, the command) is one row
-of P/controller/nric, published every telemetry_batch ticks (el_interface; a partial batch is flushed
+of P/controller/nric, published every telemetry_batch ticks (systems/euler_lagrange/interface.py; a partial batch is flushed
 at shutdown). A watchdog at state_timeout_s / 2 runs a tick when states stop coming (it finds the state
 stale).
 
@@ -26,9 +26,9 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from dob_control_ros import el_interface as iface
-from dob_control_ros.el_setup import (CNRIC_PARAMS, cnric_from_params, cnric_timing, make_model, per_joint,
-                                      reference_from_params)
+from dob_control_ros.systems.euler_lagrange import interface as iface
+from dob_control_ros.systems.arm_cnric.schema import CNRIC_PARAMS, cnric_from_params, cnric_timing
+from dob_control_ros.systems.euler_lagrange.schema import make_model, per_joint, reference_from_params
 from dob_control_ros.nodes.common import (LoopStats, StateTriggeredController, check_joint_state, declare_parameters,
                                           latched_depth, latest_only_qos, monotonic_s, observer_controller_health,
                                           reliable_qos, run_node, stamp_to_ns)

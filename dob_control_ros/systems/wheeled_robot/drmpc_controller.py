@@ -18,54 +18,16 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry, Path
 
-from dob_control_ros.controllers.drmpc import SOLVERS, DisturbanceRejectionMPC, DrmpcParams
+from dob_control_ros.controllers.drmpc import DisturbanceRejectionMPC, DrmpcParams
 from dob_control_ros.models.unicycle import follower_rate, leader_closed_form, tracking_error
-from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, Param, ParameterError, declare_parameters,
+from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, ParameterError, declare_parameters,
                                           key_values, monotonic_s, ns_to_stamp, percentiles_ms,
                                           quaternion_to_yaw, reliable_qos, run_node, stamp_to_ns,
                                           yaw_to_quaternion)
-from dob_control_ros.observers.wmr_dob import OBSERVER_KINDS, make_wmr_observer
-from dob_control_ros.wmr_interface import (CMD_VEL, DISTURBANCE_ESTIMATE, LEADER_ODOM, MPC_STATUS,
-                                           MPC_STATUS_NAME, ODOM_FRAME, PLAN, ROBOT_ODOM)
-
-
-def _diag2(v):
-    return None if len(v) == 2 and all(x >= 0.0 for x in v) else 'must be 2 non-negative diagonal entries'
-
-
-PARAMS = [
-    Param('control_period', 0.05, 'control and observer step delta (seed: 0.05 s)', 's', 0.001, 1.0),
-    Param('horizon_steps', 80, 'MPC horizon N (seed: 80 for T = 4 s; Extension 1: 8)', '', 1, 400),
-    Param('rho', 0.2, 'nominal head-point offset', 'm', 0.01, 2.0),
-    Param('input_set.a', 1.0, 'diamond input set |u|/a + |w|/b <= 1: a', 'm/s', 1e-3, 100.0),
-    Param('input_set.b', 2.0, 'diamond input set: b', 'rad/s', 1e-3, 100.0),
-    Param('weights.P', [10.0, 10.0], 'stage weight on p_rf (diagonal)', '', 0.0, 1e6, check=_diag2),
-    Param('weights.Q', [1.0, 1.0], 'stage weight on the input error u_rf (diagonal)', '', 0.0, 1e6, check=_diag2),
-    Param('weights.terminal', 0.5, 'terminal weight on ||p_rf[N]||^2 (seed: 1/2)', '', 0.0, 1e6),
-    Param('feasibility.enabled', True, 'feasibility-guarantee constraints (activated once satisfiable)'),
-    Param('feasibility.varrho', 0.1, 'bound on the disturbance-estimate error varrho in r', 'm/s', 0.0, 100.0),
-    Param('feasibility.v_r_max', 0.3, 'bound on the leader speed |v_r| assumed in r (< a/sqrt(2))', 'm/s',
-          0.0, 100.0),
-    Param('feasibility.k1', 1.0, 'terminal-controller gain k1 in r', '', 1e-6, 1e3),
-    Param('feasibility.k2', 1.0, 'terminal-controller gain k2 in r', '', 1e-6, 1e3),
-    Param('feasibility.epsilon_fraction', 1.0, 'epsilon = fraction * r (seed: epsilon <= r)', '', 1e-6, 1.0),
-    Param('observer.type', 'dob2', 'disturbance observer', choices=OBSERVER_KINDS),
-    Param('observer.input', 'measured', "input the observer integrates: 'measured' = mean wheel input "
-          "from odometry twists (robust to timer phase), 'commanded' = the last command (seed-literal)",
-          choices=('measured', 'commanded')),
-    Param('observer.dob1_gain', 10.0, 'DOB1 gain L1 (0 < L1 < 2/delta)', '1/s', 0.0, 1e4),
-    Param('observer.dob2_frequencies', [1.0, 2.0], 'DOB2 known harmonic frequencies c_i', 'rad/s', 0.0, 1e4),
-    Param('observer.dob2_poles', [-2.0, -2.5, -3.0, -3.5], 'DOB2 continuous error poles (2 per frequency)',
-          '1/s', -1e4, 0.0),
-    Param('solver.name', 'sqp_qrqp+ipopt', 'NLP solver behind CasADi (a+b: b retries when a fails)', choices=SOLVERS),
-    Param('solver.max_iter', 100, 'NLP iteration limit', '', 1, 10000),
-    Param('solver.time_budget_fraction', 0.4, 'time budget of one solve attempt as a fraction of control_period (two attempts at most)', '',
-          0.05, 1.0),
-    Param('odom_timeout_s', 0.5, 'odometry/leader older than this is stale (zero velocity); 0 = off', 's',
-          0.0, 10.0),
-    Param('expected_frame', ODOM_FRAME, 'frame_id that odometry must carry'),
-    Param('publish_plan', True, 'publish the predicted path on /controller/plan'),
-]
+from dob_control_ros.observers.wmr_dob import make_wmr_observer
+from dob_control_ros.systems.wheeled_robot.schema import DRMPC_PARAMS as PARAMS
+from dob_control_ros.systems.wheeled_robot.interface import (CMD_VEL, DISTURBANCE_ESTIMATE, LEADER_ODOM, MPC_STATUS,
+                                           MPC_STATUS_NAME, PLAN, ROBOT_ODOM)
 
 
 def _odom_problem(msg, expected_frame, now_ns, timeout_s):

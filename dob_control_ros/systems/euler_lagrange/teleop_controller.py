@@ -25,10 +25,10 @@ from geometry_msgs.msg import Transform, Twist, WrenchStamped
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from dob_control_ros import el_interface as iface
+from dob_control_ros.systems.euler_lagrange import interface as iface
 from dob_control_ros.controllers.ctc import damping_torque
 from dob_control_ros.controllers.teleop import FourChannelSide
-from dob_control_ros.el_setup import TELEOP_PARAMS, make_model, per_joint
+from dob_control_ros.systems.euler_lagrange.schema import TELEOP_PARAMS, make_model, per_joint
 from dob_control_ros.nodes.common import (latest_only_qos, DobNode, LoopStats, ParameterError, declare_parameters, latched_depth,
                                           monotonic_s, ns_to_stamp, observer_controller_health, reliable_qos, run_node,
                                           stamp_to_ns)

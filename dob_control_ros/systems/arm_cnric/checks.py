@@ -1,8 +1,8 @@
-"""Offline metrics of the C-NRIC arm runs (seed 001, system 'arm_cnric'). Called through
-bag/el_checks.compute; no rclpy in here.
+"""Offline metrics of the C-NRIC arm runs (seed 001, system 'arm_cnric'). Called through the registry by
+evaluation/checks.py; no rclpy in here.
 
 From the bag: the controller's P/controller/nric telemetry (one row per tick: q_n, q_d, tau_c, tau_a,
-e_nr, lambda*, phi_n, G^T mu*, the command, solve time, QP status, the tick time; see el_interface),
+e_nr, lambda*, phi_n, G^T mu*, the command, solve time, QP status, the tick time; see interface.py),
 the plant's P/joint_states (q_r at the stamp the controller used) and P/contact_wrench (force of the
 obstacle or egg on the robot). Times are state stamps in seconds from the first good controller tick.
 
@@ -20,16 +20,15 @@ import math
 
 import numpy as np
 
-from dob_control_ros import el_interface as iface
-from dob_control_ros.bag.observer_replay import stamp_ns
-from dob_control_ros.el_setup import (CNRIC_PARAMS, PLANT_PARAMS, cnric_from_params, cnric_timing, make_model,
-                                      per_joint, reference_from_params)
+from dob_control_ros.evaluation.metrics import finite_or_none as _f, loop_timing, message_counts, stamp_ns
+from dob_control_ros.evaluation.params import flat_params
+from dob_control_ros.evaluation.report import fmt_sig as _e, runs_of_kind, verdict_cell
+from dob_control_ros.systems.arm_cnric.schema import CNRIC_PARAMS, cnric_from_params, cnric_timing
+from dob_control_ros.systems.euler_lagrange import interface as iface
+from dob_control_ros.systems.euler_lagrange.checks import applied_vs_commanded, plant_diagnostics
+from dob_control_ros.systems.euler_lagrange.schema import PLANT_PARAMS, make_model, per_joint, reference_from_params
 
 QP_ACTIVE_TOL = 1e-6          # N m
-
-
-def _f(x):
-    return None if x is None or not np.isfinite(x) else float(x)
 
 
 def telemetry(msgs, prefix):
@@ -53,8 +52,6 @@ def _ns(rows, idx, which):
 
 
 def compute_arm(run_dir, params, msgs, cfg):
-    from dob_control_ros.bag.el_checks import (applied_vs_commanded, flat_params, message_counts, plant_diagnostics,
-                                              timing)
     robot = cfg.get('robot', 'arm_plant')
     ctrl = cfg.get('controller', 'arm_controller')
     pp = flat_params(params, robot, PLANT_PARAMS)
@@ -154,12 +151,12 @@ def compute_arm(run_dir, params, msgs, cfg):
 
     period = cp['control_period']
     cmd_t = tick_ns * 1e-9          # the controller's clock at each tick (joint_commands need not be recorded)
-    m.update(timing(cmd_t, period, 'control'))
+    m.update(loop_timing(cmd_t, period, 'control'))
     if js_msgs:
         st = np.array(sorted(js), dtype=float) * 1e-9
-        m.update(timing(st, pp['step_period'], 'plant'))
+        m.update(loop_timing(st, pp['step_period'], 'plant'))
         recv = np.array([lt for lt, _ in js_msgs], dtype=float) * 1e-9
-        m.update(timing(recv, pp['step_period'], 'plant_received'))
+        m.update(loop_timing(recv, pp['step_period'], 'plant_received'))
         if recv.size > 1 and st.size > 1:
             m['plant_sim_time_lag_s'] = float((recv[-1] - recv[0]) - (st[-1] - st[0]))
     # Simulated vs wall time over the run, from the controller's rows: how much the lockstep plant slowed.
@@ -227,10 +224,9 @@ def replay(cp, rows, idx, state_ns, js):
             'replay_missing_states': missing}
 
 
-def arm_table(reports):
+def arm_table(reports, comparisons=None):
     """Markdown: one row per arm run (suite output and the README table)."""
-    from dob_control_ros.bag.el_checks import _e, _system, verdict_cell
-    rows = [(name, rep['metrics'], verdict_cell(rep)) for name, rep in reports.items() if _system(rep) == 'arm_cnric']
+    rows = [(name, rep['metrics'], verdict_cell(rep)) for name, rep in runs_of_kind(reports, 'arm_cnric')]
     if not rows:
         return ''
     out = ['C-NRIC arm runs (seed 001): peak contact force, peak |tau_a|, e_nr, tracking, QP and loop', '',

@@ -16,7 +16,7 @@ Construction, once, from the node's parameters (``drmpc_controller`` in params.y
     prev_xi = prev_cmd = None
 
 At every control tick k (status ``tick`` = k, one DiagnosticStatus per tick on
-/controller/mpc_status, keys in ``wmr_interface.MPC_STATUS_KEYS``):
+/controller/mpc_status, keys in ``interface.MPC_STATUS_KEYS``):
 
 1. ``xi = odom_to_xi(odom)`` of the /robot/odom sample used this tick; its header stamp is
    the status key ``odom_stamp_ns`` (int ns). ``odom_to_xi`` below is THE conversion
@@ -48,115 +48,22 @@ violates that is reported as not replayable (``ReplayError``).
 The floats in mpc_status are ``repr()`` strings, so ``float(value)`` restores them exactly.
 No rclpy in here: the offline tools run without ROS.
 """
-import glob
 import math
-import os
 
 import numpy as np
 
-from dob_control_ros import wmr_interface as wi
+from dob_control_ros.bag.run import RunInputError, load_params, read_run
+from dob_control_ros.evaluation.metrics import stamp_ns
+from dob_control_ros.evaluation.params import flatten_dotted, node_params, parse_float
 from dob_control_ros.models.unicycle import yaw_from_quaternion
+from dob_control_ros.systems.wheeled_robot import interface as wi
 
 
 class ReplayError(RuntimeError):
     """The recording cannot be replayed (missing data or a protocol violation)."""
 
 
-class RunInputError(RuntimeError):
-    """A run folder cannot be read (no bag, unreadable bag or params)."""
-
-
-# --------------------------------------------------------------------------- run folder I/O
-def read_run(run_dir, topics=None):
-    """All messages of the run folder: {topic: [(log_time_ns, msg), ...]} (``reader.read_bag``)."""
-    from dob_control_ros.bag.reader import read_bag  # imported late: reader is optional at import
-    run_dir = str(run_dir)
-    if not os.path.isdir(run_dir):
-        raise RunInputError(f'run folder not found: {run_dir}')
-    if not glob.glob(os.path.join(run_dir, '*.mcap')):
-        raise RunInputError(f'no .mcap file in {run_dir}')
-    try:
-        return read_bag(run_dir, topics=topics)
-    except Exception as exc:  # any decoding problem is "unreadable input"
-        raise RunInputError(f'cannot read bag in {run_dir}: {type(exc).__name__}: {exc}') from exc
-
-
-def flatten_dotted(d, prefix='', out=None):
-    """Nested maps -> one map with dotted keys ({'a': {'b': 1}} -> {'a.b': 1}), into ``out`` if given."""
-    out = {} if out is None else out
-    for k, v in (d or {}).items():
-        key = f'{prefix}.{k}' if prefix else str(k)
-        if isinstance(v, dict):
-            flatten_dotted(v, key, out)
-        else:
-            out[key] = v
-    return out
-
-
-def _expand_dotted(d):
-    """Nested YAML maps and dotted ROS parameter names, both as nested dicts."""
-    out = {}
-    for key, value in (d or {}).items():
-        if isinstance(value, dict):
-            value = _expand_dotted(value)
-        parts = str(key).split('.')
-        cur = out
-        for p in parts[:-1]:
-            cur = cur.setdefault(p, {})
-        if isinstance(value, dict) and isinstance(cur.get(parts[-1]), dict):
-            cur[parts[-1]].update(value)
-        else:
-            cur[parts[-1]] = value
-    return out
-
-
-def load_params(run_dir):
-    import yaml
-    path = os.path.join(str(run_dir), 'params.yaml')
-    if not os.path.isfile(path):
-        raise RunInputError(f'params.yaml not found in {run_dir}')
-    try:
-        with open(path) as f:
-            data = yaml.safe_load(f)
-    except Exception as exc:
-        raise RunInputError(f'cannot parse {path}: {exc}') from exc
-    if not isinstance(data, dict):
-        raise RunInputError(f'{path} is not a ROS 2 parameter file (top level is not a map)')
-    return data
-
-
-def node_params(params, node):
-    """The ros__parameters of ``node`` (matches 'node', '/node', '/ns/node'), nested."""
-    for key, value in (params or {}).items():
-        if str(key).strip('/').split('/')[-1] == node and isinstance(value, dict):
-            return _expand_dotted(value.get('ros__parameters', {}) or {})
-    return {}
-
-
-def get_path(d, dotted, default=None):
-    cur = d
-    for p in dotted.split('.'):
-        if not isinstance(cur, dict) or p not in cur:
-            return default
-        cur = cur[p]
-    return cur
-
-
 # --------------------------------------------------------------------------- message helpers
-def parse_float(value):
-    """A status value -> float. Accepts repr(float) (the contract) and numpy's repr
-    'np.float64(x)', so a node that forgot float() still replays exactly. Raises ValueError."""
-    text = str(value).strip()
-    if text.startswith('np.float') and text.endswith(')'):
-        text = text[text.index('(') + 1:-1]
-    return float(text)
-
-
-def stamp_ns(msg):
-    st = msg.header.stamp
-    return int(st.sec) * 1_000_000_000 + int(st.nanosec)
-
-
 def odom_to_xi(msg):
     """nav_msgs/Odometry -> xi = [x, y, yaw] (the conversion both node and replay use)."""
     p = msg.pose.pose.position
@@ -187,20 +94,18 @@ def sort_by_tick(statuses):
 
 # --------------------------------------------------------------------------- observer protocol
 def observer_from_params(controller_params):
+    """(kind, observer) as the node builds it: the recorded drmpc_controller parameters over the node's
+    declared defaults (schema.DRMPC_PARAMS), so that a scenario that leaves a parameter out replays with the
+    value the node used."""
     from dob_control_ros.observers.wmr_dob import make_wmr_observer
-    cp = controller_params
-    period = get_path(cp, 'control_period')
-    if period is None:
-        raise ReplayError('drmpc_controller.control_period missing from params.yaml')
-    kind = get_path(cp, 'observer.type', 'none')
-    kwargs = {}
-    for name in ('dob1_gain', 'dob2_frequencies', 'dob2_poles'):
-        v = get_path(cp, 'observer.' + name)
-        if v is not None:
-            kwargs[name] = v
+    from dob_control_ros.systems.wheeled_robot.schema import DRMPC_PARAMS
+    p = flatten_dotted(controller_params, out={q.name: q.default for q in DRMPC_PARAMS})
+    kind = p['observer.type']
     try:
-        return kind, make_wmr_observer(kind, float(period), **kwargs)
-    except ValueError as exc:
+        return kind, make_wmr_observer(kind, float(p['control_period']), dob1_gain=p['observer.dob1_gain'],
+                                       dob2_frequencies=p['observer.dob2_frequencies'],
+                                       dob2_poles=p['observer.dob2_poles'])
+    except (TypeError, ValueError) as exc:
         raise ReplayError(f'observer parameters invalid: {exc}') from exc
 
 
@@ -315,7 +220,7 @@ def replay_wmr_observer(run_dir):
 def main(argv=None):
     """CLI: re-run the recorded run's observer offline and compare with what the node estimated.
 
-        python -m dob_control_ros.bag.observer_replay bags/<run> [--csv out.csv]
+        python -m dob_control_ros.systems.wheeled_robot.observer_replay bags/<run> [--csv out.csv]
 
     Exit 0 if the replay reproduces the recorded estimates within --tol, 1 if not, 2 if the run
     cannot be replayed.

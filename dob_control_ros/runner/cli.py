@@ -1,0 +1,61 @@
+"""Scenario runner: our stand-in for a launch file (``launch`` is not installable here).
+
+    python -m dob_control_ros.runner run wmr_dob2_harmonic_n80 [--duration 20]
+    python -m dob_control_ros.runner suite [scenario ...]      # several runs + comparison table
+    python -m dob_control_ros.runner list
+
+``run`` merges the scenario file over its base file into one ROS 2 parameter file
+(``<run_dir>/params.yaml``), starts the recorder, then every node of the scenario as its own OS
+process (``python -m <module> --ros-args --params-file <run_dir>/params.yaml``), shows progress,
+stops everything after the scenario's duration (or at Ctrl-C), closes the bag, and runs the
+offline checks on it. Processes get their own session so a terminal Ctrl-C reaches only the
+runner, which then stops the nodes first and the recorder last: nothing in flight is lost.
+"""
+import argparse
+import sys
+
+from dob_control_ros.runner.launch import run_scenario
+from dob_control_ros.runner.scenario import list_scenarios
+from dob_control_ros.runner.validation import ScenarioError
+from dob_control_ros.runner.suite import run_suite
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog='scenario_runner', description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest='cmd', required=True)
+    r = sub.add_parser('run', help='run one scenario end to end')
+    r.add_argument('scenario')
+    s = sub.add_parser('suite', help='run several scenarios and compare them')
+    s.add_argument('scenarios', nargs='*')
+    for p in (r, s):
+        p.add_argument('--duration', type=float, help='override the scenario duration [s] (wall clock; the cap '
+                                                        'for scenarios with a simulated duration)')
+        p.add_argument('--sim-duration', type=float, help='simulated duration [s] of scenarios whose plants '
+                                                           'declare one (sim_duration_s)')
+        p.add_argument('--bags-dir', help='where run folders go (default: bags/)')
+        p.add_argument('--no-plots', action='store_true')
+    r.add_argument('--domain-id', type=int)
+    sub.add_parser('list', help='list the scenarios in config/')
+    a = ap.parse_args(argv)
+    try:
+        return _run(a)
+    except ScenarioError as exc:
+        print(f'scenario_runner: error: {exc}', file=sys.stderr)
+        return 2
+
+
+def _run(a):
+    if a.cmd == 'list':
+        for name, desc in list_scenarios():
+            print(f'{name:<36} {desc}')
+        return 0
+    if a.cmd == 'run':
+        rep = run_scenario(a.scenario, a.duration, a.bags_dir, not a.no_plots, a.domain_id, sim_duration=a.sim_duration)
+        return 0 if rep['passed'] else 1
+    ok, _, _ = run_suite(a.scenarios, a.duration, a.bags_dir, not a.no_plots, sim_duration=a.sim_duration)
+    return 0 if ok else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,92 @@
+"""Child node processes: the environment they run in, start, readiness, logs, stop."""
+import json
+import os
+import signal
+import subprocess
+from pathlib import Path
+
+from dob_control_ros.nodes.common import READY_MARK, SIM_DONE_MARK
+
+
+def ros_env(domain_id=None):
+    env = dict(os.environ)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')  # DDS stays on this machine
+    if domain_id is not None:
+        env['ROS_DOMAIN_ID'] = str(domain_id)
+    env['PYTHONUNBUFFERED'] = '1'
+    root = str(Path(__file__).resolve().parents[2])
+    env['PYTHONPATH'] = root + (os.pathsep + env['PYTHONPATH'] if env.get('PYTHONPATH') else '')
+    return env
+
+
+class Proc:
+    """One child process with its log file."""
+
+    def __init__(self, name, argv, log_path, env):
+        self.name = name
+        self.log_path = log_path
+        self.log = open(log_path, 'w')
+        self.popen = subprocess.Popen(argv, stdout=self.log, stderr=subprocess.STDOUT, env=env,
+                                      start_new_session=True)
+
+    def alive(self):
+        return self.popen.poll() is None
+
+    def ready(self):
+        """The node printed its ready line (nodes/common.py run_node)."""
+        return self._printed(READY_MARK)
+
+    def sim_done(self):
+        """A plant with sim_duration_s printed that its simulated time reached it."""
+        return self._printed(SIM_DONE_MARK)
+
+    def _printed(self, mark):
+        try:
+            return mark in Path(self.log_path).read_text()
+        except OSError:
+            return False
+
+    def move_log(self, path):
+        os.rename(self.log_path, path)
+        self.log_path = path
+
+    def stop(self, timeout=10.0):
+        """SIGINT, then SIGKILL if it does not exit in time. Returns the exit code."""
+        if self.alive():
+            self.popen.send_signal(signal.SIGINT)
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.popen.kill()
+                self.popen.wait()
+        self.log.close()
+        return self.popen.returncode
+
+    def last_json(self):
+        """The JSON line a node prints on exit (published / recorded counts), or {}."""
+        try:
+            lines = Path(self.log_path).read_text().splitlines()
+        except OSError:
+            return {}
+        for line in reversed(lines):
+            line = line.strip()
+            if line.startswith('{') and line.endswith('}'):
+                try:
+                    return json.loads(line)
+                except ValueError:
+                    continue
+        return {}
+
+    def tail(self, n=15):
+        try:
+            return '\n'.join(Path(self.log_path).read_text().splitlines()[-n:])
+        except OSError:
+            return ''
+
+
+class Interrupted(Exception):
+    pass
+
+
+def _on_signal(signum, frame):
+    raise Interrupted()

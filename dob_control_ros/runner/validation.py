@@ -1,0 +1,124 @@
+"""Scenario-file validation before any process starts: every section, key and value is checked against the
+registry (scenario kinds, node names, each node's parameter schema) and the runner's own keys. A typo is an
+error that names the file, the key and the nearest valid key, instead of a run that silently uses defaults."""
+from dob_control_ros import systems
+from dob_control_ros.evaluation.params import flatten_dotted
+from dob_control_ros.params import ParameterError, nearest
+
+RUNNER_SECTION = 'scenario_runner'
+# The scenario_runner section: key -> what it is (the runner reads these; `scenario` is set from the file name).
+RUNNER_KEYS = {
+    'scenario': 'the scenario name (set by the runner from the file name)',
+    'description': 'one line shown by `list` and at start',
+    'base': 'the file this one overlays (beside it, else in config/)',
+    'abstract': 'true: a base shared by several scenarios, not a run',
+    'system': 'the scenario kind (systems registry)',
+    'nodes': 'the nodes to start, in order',
+    'duration_s': 'wall-clock duration (the cap for plants with sim_duration_s)',
+    'record_topics': 'topics to record (default: the kind\'s topic map)',
+    'start_gap_s': 'pause after each node is ready',
+    'start_gaps_s': 'pause after each node is ready, per node',
+    'stop_order': "'same' or 'reverse' (stop the listed nodes in reverse)",
+    'failure_grace_s': 'how long the others run on after a node exits',
+    'recorder_executor': "the recorder's executor ('single', 'events')",
+    'checks': 'max_<metric> / min_<metric> thresholds (and the kind\'s settings): decide the verdict',
+    'timing_checks': 'wall-clock thresholds: reported, not part of the verdict',
+    'compare': 'cross-run ratios against baseline scenarios (suite)',
+}
+ROS_BUILTIN_PARAMS = ('use_sim_time',)
+
+
+class ScenarioError(ValueError):
+    """A scenario file the runner refuses: the message names the file, the key and the reason."""
+
+
+def _unknown(where, key, candidates, what):
+    return ScenarioError(f"{where}: unknown {what} '{key}'{nearest(key, candidates)}")
+
+
+def _runner_section(data, where):
+    runner = (data.get(RUNNER_SECTION) or {}).get('ros__parameters') or {}
+    for key in runner:
+        if key not in RUNNER_KEYS:
+            raise _unknown(f'{where}: {RUNNER_SECTION}', key, RUNNER_KEYS, 'key')
+    return runner
+
+
+def _kind(runner, where):
+    try:
+        return systems.scenario_kind(str(runner.get('system', 'wmr')))[1]
+    except systems.UnknownSystemError as exc:
+        known = [k.name for s in systems.all_systems() for k in s.kinds]
+        raise ScenarioError(f"{where}: {RUNNER_SECTION}.system: {exc}{nearest(runner.get('system'), known)}") \
+            from None
+
+
+def _check_names(section, checks, kind, where):
+    for key in (checks or {}):
+        if str(key).startswith(('max_', 'min_')):
+            continue
+        if key not in kind.settings:
+            raise ScenarioError(f"{where}: {RUNNER_SECTION}.{section}.{key}: not a max_/min_ threshold nor a setting "
+                                f"of scenario kind '{kind.name}' ({', '.join(kind.settings) or 'none'})"
+                                f"{nearest(key, kind.settings)}")
+
+
+def _node_section(node, section, schema_ref, where):
+    """Every parameter of a node section is declared in the node's schema and has an allowed value."""
+    if not isinstance(section, dict) or not isinstance(section.get('ros__parameters', {}), dict):
+        raise ScenarioError(f'{where}: {node}: expected `{node}: ros__parameters: {{...}}`')
+    flat = flatten_dotted(section.get('ros__parameters') or {})
+    if schema_ref is None:
+        return
+    declared = {p.name: p for p in systems.resolve(schema_ref)}
+    for key, value in flat.items():
+        if key in ROS_BUILTIN_PARAMS:
+            continue
+        if key not in declared:
+            raise _unknown(f'{where}: {node}', key, declared, 'parameter')
+        try:
+            declared[key].validate(value)
+        except ParameterError as exc:
+            raise ScenarioError(f'{where}: {node}: {exc}') from None
+
+
+def validate_file(data, where, kind=None):
+    """One scenario or base file's own sections and keys (values are checked on the merged parameters).
+    `kind`: the scenario kind of the merged file (a base may not name it)."""
+    if not isinstance(data, dict):
+        raise ScenarioError(f'{where}: not a ROS 2 parameter file (top level is not a map)')
+    modules, schemas = systems.node_modules(), systems.parameter_schemas()
+    runner = _runner_section(data, where)
+    kind = kind or _kind(runner, where)
+    for section in ('checks', 'timing_checks'):
+        _check_names(section, runner.get(section), kind, where)
+    for node, section in data.items():
+        if node == RUNNER_SECTION:
+            continue
+        if node not in modules:
+            raise _unknown(where, node, list(modules) + [RUNNER_SECTION], 'node section')
+        _node_section(node, section, schemas.get(node), where)
+    return kind
+
+
+def validate_merged(params, where):
+    """The effective parameters: the runner's required keys and the listed nodes."""
+    runner = params[RUNNER_SECTION]['ros__parameters']
+    kind = _kind(runner, where)
+    for key in ('nodes', 'duration_s'):
+        if key not in runner:
+            raise ScenarioError(f'{where}: {RUNNER_SECTION}.{key} is missing ({RUNNER_KEYS[key]})')
+    modules = systems.node_modules()
+    if not isinstance(runner['nodes'], list) or not runner['nodes']:
+        raise ScenarioError(f'{where}: {RUNNER_SECTION}.nodes must be a non-empty list of node names')
+    for node in runner['nodes']:
+        if node not in modules:
+            raise _unknown(f'{where}: {RUNNER_SECTION}.nodes', node, modules, 'node')
+    try:
+        if float(runner['duration_s']) <= 0.0:
+            raise ValueError
+    except (TypeError, ValueError):
+        raise ScenarioError(f"{where}: {RUNNER_SECTION}.duration_s = {runner['duration_s']!r}: must be a "
+                            'number > 0 (seconds)') from None
+    validate_file(params, where, kind)
+    return kind

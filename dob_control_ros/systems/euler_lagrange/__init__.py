@@ -1,0 +1,37 @@
+"""Euler-Lagrange robots (seed 003): nonlinear disturbance observers, CTC + NDOB / LDOB / none on the PHANToM
+Omni (Tables 2/3), and the NDOB 4-channel teleoperation of two planar arms.
+
+    interface.py         the EL plant's topics and message types (the C-NRIC arm uses them too)
+    schema.py            parameter schemas of the plant and both controllers, model and observer set-up
+    ctc_controller.py    CTC + observer node;  teleop_controller.py  one side of the teleoperation
+    checks.py, plots.py  evaluation of a run (metrics, the suite's Table 2/3 and teleoperation tables)
+Plants: sim_nodes/el_plant.py, sim_nodes/operator_environment.py. Scenarios: config/el_*.yaml, teleop_*.yaml."""
+from dob_control_ros.systems import ScenarioKind, System
+
+_HERE = 'dob_control_ros.systems.euler_lagrange'
+_SUMMARY = (('tracking RMS [m]', 'tracking_rms_m', 1.0), ('d-estimation RMS / amplitude', 'estimation_rms_ratio', 1.0),
+            ('solve p50 [ms]', 'solve_time_p50_s', 1e3), ('solve p99 [ms]', 'solve_time_p99_s', 1e3),
+            ('control rate [Hz]', 'control_rate_hz', 1.0), ('fallbacks', 'fallback_total', 1))
+
+SYSTEM = System(
+    name='euler_lagrange',
+    seed='003',
+    description='PHANToM Omni CTC + NDOB/LDOB, NDOB 4-channel teleoperation',
+    kinds=(ScenarioKind(name='el_ctc', compute=f'{_HERE}.checks:compute_ctc', plots=f'{_HERE}.plots:make_ctc_plots',
+                        summary=_SUMMARY, settings=('robot', 'controller', 'window_start_s')),
+           ScenarioKind(name='teleop', compute=f'{_HERE}.checks:compute_teleop',
+                        plots=f'{_HERE}.plots:make_teleop_plots', summary=_SUMMARY,
+                        settings=('master_plant', 'master_controller', 'slave_plant', 'slave_controller',
+                                  'window_start_s', 'settled_start_s'))),
+    nodes={'phantom_plant': 'sim_nodes.el_plant', 'phantom_controller': f'{_HERE}.ctc_controller',
+           'master_plant': 'sim_nodes.el_plant', 'slave_plant': 'sim_nodes.el_plant',
+           'master_controller': f'{_HERE}.teleop_controller', 'slave_controller': f'{_HERE}.teleop_controller',
+           'operator_environment': 'sim_nodes.operator_environment'},
+    parameters={**{n: f'{_HERE}.schema:PLANT_PARAMS' for n in ('phantom_plant', 'master_plant', 'slave_plant')},
+                'phantom_controller': f'{_HERE}.schema:CTC_PARAMS', 'master_controller': f'{_HERE}.schema:TELEOP_PARAMS',
+                'slave_controller': f'{_HERE}.schema:TELEOP_PARAMS', 'operator_environment': f'{_HERE}.schema:OPERATOR_PARAMS'},
+    console_scripts={'el_plant': 'sim_nodes.el_plant:main', 'ctc_controller': f'{_HERE}.ctc_controller:main',
+                     'teleop_controller': f'{_HERE}.teleop_controller:main',
+                     'operator_environment': 'sim_nodes.operator_environment:main'},
+    suite_tables=f'{_HERE}.checks:suite_tables',
+)

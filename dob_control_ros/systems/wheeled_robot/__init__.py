@@ -1,0 +1,32 @@
+"""Wheeled mobile robot (seed 000): disturbance-rejection MPC of a unicycle head point following a virtual
+leader, with the two disturbance observers DOB1 (unknown d) and DOB2 (known harmonic frequencies).
+
+    interface.py         topics, message types, the MPC status keys
+    drmpc_controller.py  the controller node (DRMPC + embedded observer)
+    observer_replay.py   the observer's per-tick contract and its offline re-run
+    checks.py, plots.py, suite.py   evaluation of a run
+Plants: sim_nodes/wmr_plant.py, sim_nodes/virtual_leader.py. Scenarios: config/wmr_*.yaml."""
+from dob_control_ros.systems import ScenarioKind, System
+
+_HERE = 'dob_control_ros.systems.wheeled_robot'
+
+SYSTEM = System(
+    name='wheeled_robot',
+    seed='000',
+    description='unicycle head-point plant, DOB1/DOB2 observers, DRMPC with diamond input set',
+    kinds=(ScenarioKind(
+        name='wmr',
+        compute=f'{_HERE}.checks:compute',
+        plots=f'{_HERE}.plots:make_wmr_plots',
+        summary=(('tracking RMS [m]', 'tracking_rms_m', 1.0), ('d-estimation RMS / amplitude', 'estimation_rms_ratio', 1.0),
+                 ('solve p50 [ms]', 'solve_time_p50_s', 1e3), ('solve p99 [ms]', 'solve_time_p99_s', 1e3),
+                 ('control rate [Hz]', 'control_rate_hz', 1.0), ('fallbacks', 'fallback_total', 1)),
+        record_topics=f'{_HERE}.interface:TOPIC_TYPES', settings=('window_start_fraction', 'window_start_s')),),
+    nodes={'virtual_leader': 'sim_nodes.virtual_leader', 'wmr_plant': 'sim_nodes.wmr_plant',
+           'drmpc_controller': f'{_HERE}.drmpc_controller'},
+    parameters={'drmpc_controller': f'{_HERE}.schema:DRMPC_PARAMS', 'wmr_plant': f'{_HERE}.schema:WMR_PLANT_PARAMS',
+                'virtual_leader': f'{_HERE}.schema:LEADER_PARAMS'},
+    console_scripts={'wmr_plant': 'sim_nodes.wmr_plant:main', 'virtual_leader': 'sim_nodes.virtual_leader:main',
+                     'drmpc_controller': f'{_HERE}.drmpc_controller:main'},
+    suite_tables=f'{_HERE}.suite:suite_table',
+)

@@ -1,0 +1,114 @@
+"""Scenario files are validated before any process starts (runner/validation.py): a typo is an error naming
+the file, the key and the nearest valid key; a value outside its schema's range is refused; base files
+resolve beside the scenario, then in config/. Each case is a real file a user could write."""
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from dob_control_ros import systems
+from dob_control_ros.runner import list_scenarios, load_scenario
+from dob_control_ros.runner.validation import ScenarioError
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def scenario(tmp_path, body, name='my_scenario'):
+    """A scenario file over config/wmr_base.yaml (found in config/: it is not beside the file)."""
+    runner = {'base': 'wmr_base.yaml', 'description': 'a user scenario', 'system': 'wmr'}
+    runner.update(body.pop('scenario_runner', {}))
+    data = {'scenario_runner': {'ros__parameters': runner}, **body}
+    path = tmp_path / f'{name}.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def refused(path):
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(str(path))
+    return str(info.value)
+
+
+def test_every_shipped_scenario_validates():
+    names = [n for n, _ in list_scenarios()]
+    assert len(names) >= 20
+    for name in names:
+        params = load_scenario(name)
+        assert params['scenario_runner']['ros__parameters']['scenario'] == name
+
+
+def test_a_valid_user_scenario_by_path_uses_the_base_in_config(tmp_path):
+    path = scenario(tmp_path, {'drmpc_controller': {'ros__parameters': {'observer': {'type': 'dob1'}}}})
+    params = load_scenario(str(path))
+    assert params['drmpc_controller']['ros__parameters']['observer']['type'] == 'dob1'
+    assert params['scenario_runner']['ros__parameters']['nodes'] == ['drmpc_controller', 'wmr_plant',
+                                                                     'virtual_leader']   # from the base
+
+
+def test_misspelled_runner_key_names_the_file_and_the_nearest_key(tmp_path):
+    path = scenario(tmp_path, {'scenario_runner': {'duraton_s': 5.0}})
+    msg = refused(path)
+    assert str(path) in msg and "unknown key 'duraton_s'" in msg and "did you mean 'duration_s'" in msg
+
+
+def test_misspelled_node_parameter_is_refused(tmp_path):
+    path = scenario(tmp_path, {'drmpc_controller': {'ros__parameters': {
+        'observer': {'dob2_frequncies': [1.0, 3.0]}}}})
+    msg = refused(path)
+    assert "drmpc_controller: unknown parameter 'observer.dob2_frequncies'" in msg
+    assert "did you mean 'observer.dob2_frequencies'" in msg
+
+
+def test_misspelled_node_section_is_refused(tmp_path):
+    path = scenario(tmp_path, {'drmpc_controler': {'ros__parameters': {'horizon_steps': 8}}})
+    msg = refused(path)
+    assert "unknown node section 'drmpc_controler'" in msg and "did you mean 'drmpc_controller'" in msg
+
+
+def test_misspelled_check_setting_is_refused_and_thresholds_pass_through(tmp_path):
+    path = scenario(tmp_path, {'scenario_runner': {'checks': {'window_start_ss': 3.0}}})
+    msg = refused(path)
+    assert "checks.window_start_ss: not a max_/min_ threshold nor a setting of scenario kind 'wmr'" in msg
+    assert "did you mean 'window_start_s'" in msg
+    load_scenario(str(scenario(tmp_path, {'scenario_runner': {'checks': {'max_anything': 1.0}}}, 'ok')))
+
+
+def test_value_out_of_its_declared_range_is_refused(tmp_path):
+    path = scenario(tmp_path, {'drmpc_controller': {'ros__parameters': {'control_period': -0.05}}})
+    msg = refused(path)
+    assert "parameter 'control_period' = -0.05 is out of range; allowed: [0.001, 1] s" in msg
+    path = scenario(tmp_path, {'drmpc_controller': {'ros__parameters': {'observer': {'type': 'dob3'}}}}, 'b')
+    assert "'observer.type' = 'dob3' is not allowed; allowed: one of 'none', 'dob1', 'dob2'" in refused(path)
+
+
+def test_unknown_system_and_unknown_listed_node(tmp_path):
+    assert "did you mean 'wmr'" in refused(scenario(tmp_path, {'scenario_runner': {'system': 'wrm'}}))
+    msg = refused(scenario(tmp_path, {'scenario_runner': {'nodes': ['drmpc_controller', 'wmr_plnt']}}, 'b'))
+    assert "nodes: unknown node 'wmr_plnt'" in msg and "did you mean 'wmr_plant'" in msg
+
+
+def test_base_beside_the_file_wins_and_a_missing_base_says_where_it_looked(tmp_path):
+    base = yaml.safe_load((ROOT / 'config' / 'wmr_base.yaml').read_text())
+    base['scenario_runner']['ros__parameters']['duration_s'] = 7.5
+    (tmp_path / 'wmr_base.yaml').write_text(yaml.safe_dump(base))
+    params = load_scenario(str(scenario(tmp_path, {})))
+    assert params['scenario_runner']['ros__parameters']['duration_s'] == 7.5        # the local copy
+    msg = refused(scenario(tmp_path, {'scenario_runner': {'base': 'no_such_base.yaml'}}, 'c'))
+    assert "base: 'no_such_base.yaml' is neither beside it" in msg and 'config' in msg
+
+
+def test_every_registered_node_has_a_parameter_schema():
+    """Validation can only check what is declared: every node a scenario can start has a schema."""
+    assert set(systems.node_modules()) == set(systems.parameter_schemas())
+
+
+def test_the_runner_exits_2_with_the_message_before_starting_anything(tmp_path):
+    path = scenario(tmp_path, {'scenario_runner': {'duraton_s': 5.0}})
+    p = subprocess.run([sys.executable, '-m', 'dob_control_ros.runner', 'run', str(path),
+                        '--bags-dir', str(tmp_path / 'bags')], capture_output=True, text=True, cwd=ROOT,
+                       timeout=120)
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert "unknown key 'duraton_s'" in p.stderr and "did you mean 'duration_s'" in p.stderr
+    assert not (tmp_path / 'bags').exists()                                  # nothing started, nothing written
