@@ -24,7 +24,7 @@ scenario_runner:
       max_applied_unmatched_fraction: 0.01   # plant effort = the commanded torque (brake phase excluded)
       max_replay_max_abs_diff: 1.0e-6     # the offline re-run reproduces the controller: exactly (0) without a QP;
                                           # ProxSuite objects given identical problems can differ by ~3e-9
-    timing_checks:                        # wall clock: reported, not part of the verdict (bag/checks.py)
+    timing_checks:                        # wall clock: reported, not part of the verdict (evaluation/checks.py)
       # 2 kHz loop. The issue's target is >= 99 % of ticks on time; this 2-core VM sustains 730-1530 Hz
       # with 10-96 % on time (README: a Python + DDS ping-pong costs ~0.6 ms per tick here). In lockstep a slow
       # loop slows the simulated robot, not the physics.

@@ -16,7 +16,7 @@ scenario_runner:
       min_lambda_min: -1.0e-8               # lambda* in [0, 1] (imposed explicitly, cnric.py): measured -1.8e-10 .. 1
       max_lambda_max: 1.00000001
       min_qp_active_fraction: 0.019         # measured 2.4 %
-    timing_checks:                          # wall clock: reported, not part of the verdict (bag/checks.py)
+    timing_checks:                          # wall clock: reported, not part of the verdict (evaluation/checks.py)
       max_solve_time_p50_s: 7.5e-5             # QP solve in the node: measured 31 us median (benchmarks/bench_cnric.py for speed)
 arm_controller:
   ros__parameters:

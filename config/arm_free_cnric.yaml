@@ -12,7 +12,7 @@ scenario_runner:
       max_e_nr_bound_excess_max: 0.0         # never at the 0.005 rad bound
       max_gtmu_max_abs: 1.0e-6               # N m: mu* = 0 throughout (measured exactly 0)
       max_tau_a_peak: 1.08                   # N m: measured 0.84 - 0.86
-    timing_checks:                          # wall clock: reported, not part of the verdict (bag/checks.py)
+    timing_checks:                          # wall clock: reported, not part of the verdict (evaluation/checks.py)
       max_solve_time_p50_s: 4.0e-5             # QP solve in the node: measured 15 us median (benchmarks/bench_cnric.py for speed)
 arm_plant:
   ros__parameters:

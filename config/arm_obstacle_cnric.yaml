@@ -16,7 +16,7 @@ scenario_runner:
     compare:
       contact_force_vs_nric: {baseline: arm_obstacle_nric, metric: contact_force_peak_n, min_ratio: 2.75}   # measured 3.47x
       tau_a_vs_nric: {baseline: arm_obstacle_nric, metric: tau_a_peak, min_ratio: 2.6}                      # measured 3.30x
-    timing_checks:                          # wall clock: reported, not part of the verdict (bag/checks.py)
+    timing_checks:                          # wall clock: reported, not part of the verdict (evaluation/checks.py)
       max_solve_time_p50_s: 4.0e-5             # QP solve in the node: measured 16 us median (benchmarks/bench_cnric.py for speed)
 arm_controller:
   ros__parameters:

@@ -22,7 +22,7 @@ scenario_runner:
       max_input_rejections: 0
       max_applied_unmatched_fraction: 0.001      # the plant applied the answer to every state (measured 0-0.02 %)
       min_applied_delay_one_fraction: 0.999      # ... one period after it (lockstep; measured 99.98-100 %)
-    timing_checks:                        # wall clock: reported, not part of the verdict (bag/checks.py)
+    timing_checks:                        # wall clock: reported, not part of the verdict (evaluation/checks.py)
       min_control_rate_hz: 750.0          # 1 kHz loop: measured 775-905 Hz on this 2-core VM (README)
       max_control_late_fraction: 0.15     # command periods > 1.5 control periods (measured 2-20 %)
 
@@ -49,7 +49,7 @@ phantom_plant:
     initial_velocity: [0.0, 0.0]
     torque_limit: [1.0]              # N m; not reached in these runs (max |tau| ~ 0.3 N m)
     cmd_timeout_s: 0.25               # this VM stalls every process 10-150 ms about twice a second (README)
-    truth_publish_every: 10          # sim_truth at 100 Hz: enough to score the estimates (CPU: el_interface)
+    truth_publish_every: 10          # sim_truth at 100 Hz: enough to score the estimates (CPU: systems/euler_lagrange/interface.py)
     safe_damping: [0.005]
     payload:
       mass: 0.15                     # kg: a ~2.7 cm steel cube on the gimbal (torque (S8), see models/el.py)

@@ -34,7 +34,7 @@ scenario_runner:
       max_plant_command_rejections_slave: 0
       max_plant_wrench_timeouts_master: 0      # ... and the operator's wrench
       max_plant_wrench_timeouts_slave: 0
-    timing_checks:                          # wall clock: reported, not part of the verdict (bag/checks.py)
+    timing_checks:                          # wall clock: reported, not part of the verdict (evaluation/checks.py)
       min_control_rate_hz_master: 100.0     # 250 Hz of simulated time; in lockstep this VM steps at 110-120 Hz
       min_control_rate_hz_slave: 100.0
 

@@ -27,7 +27,7 @@ scenario_runner:
                                           # metrics window: measured 0 in all 66 runs (over the whole run 0-5.9 %:
                                           # the cold first solve, the hard start under noise); a run stuck in 'stop'
                                           # (seen once, with the machine overloaded: 96 %) fails
-    timing_checks:                        # wall clock: reported, not part of the verdict (bag/checks.py)
+    timing_checks:                        # wall clock: reported, not part of the verdict (evaluation/checks.py)
       max_solve_time_p99_s: 0.05          # p99 below delta: real time
       min_control_rate_hz: 19.0           # 20 Hz (measured 17.5-20.0)
       max_control_late_fraction: 0.05     # periods > 1.5 delta
@@ -78,6 +78,7 @@ drmpc_controller:
       epsilon_fraction: 1.0   # epsilon = r
     observer:
       type: dob2
+      mode: embedded          # the observer in the controller; node: the wmr_observer node (scenario *_observer_node)
       input: measured         # mean applied wheel input from odometry (see drmpc_controller.py)
       dob1_gain: 10.0         # 1/s; discrete pole 1 - delta L1 = 0.5, inside (0 < L1 < 2/delta = 40)
       dob2_frequencies: [1.0, 2.0]

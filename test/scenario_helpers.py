@@ -3,7 +3,7 @@
 A scenario test asserts that the run's report passed, i.e. every check of its YAML (thresholds set from
 measured values, stated beside each one), plus the runner's facts (exit codes, nothing dropped, no node
 failure). The wall-clock figures (timing_checks) are printed, not asserted: on a loaded 2-core machine they
-measure the machine (bag/checks.py); the lockstep scenarios' physics does not depend on them.
+measure the machine (evaluation/checks.py); the lockstep scenarios' physics does not depend on them.
 """
 from ros_harness import unique_domain_id
 from dob_control_ros.runner import compare_reports, run_scenario

@@ -104,15 +104,19 @@ class Dob2Reference:
 
 
 def replay_wmr_with_reference(msgs, params):
-    """Run the seed-000 reference over a recorded run with the controller's per-tick protocol (the CONTRACT in
-    bag/observer_replay.py: events, the odometry sample, observer_dt and observer_u of each tick); returns
+    """Run the seed-000 reference over a recorded run with the controller's per-tick protocol (the protocol in
+    systems/wheeled_robot/observer_replay.py: events, the odometry sample, observer_dt and observer_u of each tick); returns
     (reference estimates, recorded estimates) as arrays."""
     from dob_control_ros.systems.wheeled_robot import interface as wi
     from dob_control_ros.evaluation.metrics import stamp_ns
     from dob_control_ros.evaluation.params import get_path, node_params, parse_float
-    from dob_control_ros.systems.wheeled_robot.observer_replay import odom_to_xi, sort_by_tick, status_dicts
+    from dob_control_ros.systems.wheeled_robot.loops import odom_to_xi
+    from dob_control_ros.systems.wheeled_robot.observer_replay import sort_by_tick, status_dicts
     from dob_control_ros.observers.wmr_dob import make_wmr_observer
     cp = node_params(params, 'drmpc_controller')
+    node_mode = get_path(cp, 'observer.mode', 'embedded') == 'node'
+    if node_mode:        # the wmr_observer node ran the observer: its section, its steps
+        cp = {**node_params(params, 'wmr_observer'), 'rho': get_path(cp, 'rho', 0.2)}
     kind = get_path(cp, 'observer.type')
     T, rho = float(get_path(cp, 'control_period')), float(get_path(cp, 'rho', 0.2))
     if kind == 'dob1':
@@ -128,6 +132,20 @@ def replay_wmr_with_reference(msgs, params):
     odom = {stamp_ns(m): m for _, m in reversed(msgs.get(wi.ROBOT_ODOM, []))}
     previous = prev_xi = None
     ours, recorded = [], []
+    if node_mode:
+        steps = sorted(status_dicts(msgs.get(wi.OBSERVER_STATUS, []), wi.OBSERVER_STATUS_NAME),
+                       key=lambda s: int(s[1]['step']))
+        for _, st in steps:
+            xi = np.asarray(odom_to_xi(odom[int(st['odom_stamp_ns'])]), dtype=float)
+            if st['event'] == 'reset':
+                ref.reset(xi, (0.0 if previous is None else previous) if kind == 'dob1' else previous)
+            else:
+                ref.advance(prev_xi, (parse_float(st['u_v']), parse_float(st['u_w'])), parse_float(st['dt']), xi)
+            ours.append(ref.estimate(xi))
+            recorded.append(parse_float(st['d_hat']))
+            previous = ours[-1] if kind == 'dob1' else ref.state(xi)
+            prev_xi = xi
+        return np.array(ours), np.array(recorded)
     for _, st in sort_by_tick(status_dicts(msgs.get(wi.MPC_STATUS, []))):
         event = st.get('observer_event', 'none')
         xi = None

@@ -31,3 +31,15 @@ def test_experiment1_cnric_vs_nric(runs):
     # C-NRIC presses the wall with less force and less tau_a than NRIC (scenario file: ratios)
     assert_comparisons_pass(runs, {'arm_obstacle_cnric': 2})
     assert (Path(runs['arm_obstacle_cnric']['run_dir']) / 'plots' / 'cnric_joints.png').is_file()
+
+
+def test_replay_cli_reproduces_the_cnric_controller(runs):
+    """python -m dob_control_ros.replay --node arm_controller re-runs the C-NRIC node through its loop object
+    (QP warm-started tick by tick as in the node) and reproduces tau_c, tau_a, e_nr, G^T mu* and the command
+    within the scenario files' 1e-6 (ProxSuite: ~3e-9 measured)."""
+    import subprocess
+    import sys
+    p = subprocess.run([sys.executable, '-m', 'dob_control_ros.replay', runs['arm_egg_cnric']['run_dir'], '--node',
+                        'arm_controller', '--tol', '1e-6'], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert 'ticks re-run' in p.stdout

@@ -64,3 +64,19 @@ def test_teleop_ndob_removes_the_offset(teleop_runs):
     assert_comparisons_pass(teleop_runs, {'teleop_ndob': 2})
     for png in ('positions.png', 'forces.png', 'disturbance_slave.png', 'disturbance_master.png'):
         assert (Path(teleop_runs['teleop_ndob']['run_dir']) / 'plots' / png).stat().st_size > 5000
+
+
+def test_replay_reproduces_the_ctc_observer_and_scores_a_what_if(phantom_runs):
+    """python -m dob_control_ros.replay --node phantom_controller: the CTC node's observer re-run through its
+    loop object reproduces the recording exactly; a 10x lower NDOB gain (alpha_d) scores worse against the
+    lumped disturbance on joint 3: measured 0.00239 against 0.000263 N m recorded (9.1x, 6 s run); asserted
+    >= 4x."""
+    from dob_control_ros.replay import replay
+    run_dir = phantom_runs['el_phantom_ndob']['run_dir']
+    rep = replay(run_dir, 'phantom_controller')
+    assert rep['max_abs_diff'] == 0.0 and rep['compared'] > 0.9 * PHANTOM_SIM_S * 1000
+    params = load_params(run_dir)
+    alpha_d = params['phantom_controller']['ros__parameters']['observer']['alpha_d']
+    slow = replay(run_dir, 'phantom_controller', {'observer.alpha_d': 0.1 * alpha_d})
+    assert len(slow['estimation_rms_rerun']) == 2            # PHANToM joints 1 and 3
+    assert slow['estimation_rms_rerun'][-1] > 4 * slow['estimation_rms_recorded'][-1]

@@ -32,7 +32,7 @@ DURATION_S = 12.0
 
 @pytest.fixture(scope='module')
 def wmr_runs(tmp_path_factory):
-    assert len(WMR) == 11, WMR
+    assert len(WMR) == 12, WMR
     return run_all(WMR, tmp_path_factory.mktemp('runs'), plots=('wmr_dob2_harmonic_n80',), duration=DURATION_S)
 
 
@@ -46,7 +46,7 @@ def test_wmr_run_passes_its_checks(wmr_runs, name):
 def test_observers_beat_no_dob_by_the_stated_ratios(wmr_runs):
     # DOB2 and DOB1 vs no DOB under the harmonic disturbance, DOB1 vs no DOB under noise (scenario files)
     assert_comparisons_pass(wmr_runs, {'wmr_dob2_harmonic_n80': 1, 'wmr_dob1_harmonic_n80': 1,
-                                       'wmr_dob1_noise_n80': 1})
+                                       'wmr_dob1_noise_n80': 1, 'wmr_dob2_harmonic_n80_observer_node': 1})
 
 
 @pytest.mark.parametrize('name', [n for n in WMR if '_dob' in n])
@@ -129,3 +129,58 @@ def test_runner_reports_a_killed_node_and_still_closes_the_bag(tmp_path):
     assert any(s['input_error'] == 'stale' for s in statuses)
     stale = [s for s in statuses if s['input_error'] == 'stale']
     assert all(float(s['cmd_v']) == 0.0 and float(s['cmd_w']) == 0.0 for s in stale)
+
+
+def test_observer_node_mode_controls_with_the_observer_nodes_estimates(wmr_runs):
+    """observer.mode node: every controller tick after start-up used the wmr_observer node's estimate of the
+    odometry sample it names (the replay re-runs the observer node's loop over its own steps and compares
+    with what it published and with what the controller used: the run's observer_replay_max_abs_diff)."""
+    from dob_control_ros.systems.wheeled_robot import interface as wi
+    from dob_control_ros.systems.wheeled_robot.observer_replay import replay_messages, status_dicts
+    run = wmr_runs['wmr_dob2_harmonic_n80_observer_node']
+    msgs, params = read_run(run['run_dir']), load_params(run['run_dir'])
+    events = [st.get('observer_event') for _, st in status_dicts(msgs[wi.MPC_STATUS])]
+    assert set(events) <= {'node', 'none'} and events.count('node') > 0.8 * DURATION_S / 0.05
+    rep = replay_messages(msgs, params)
+    assert rep['max_abs_diff_used'] == 0.0 and rep['max_abs_diff'] == 0.0
+    assert len(rep['replayed']) >= events.count('node') - 1      # one step per odometry sample
+
+
+def _replay_cli(*args):
+    return subprocess.run([sys.executable, '-m', 'dob_control_ros.replay', *map(str, args)], capture_output=True,
+                          text=True, timeout=300, cwd=ROOT)
+
+
+def test_replay_cli_reproduces_the_controller_and_the_observer_node(wmr_runs):
+    """python -m dob_control_ros.replay re-runs each node through its loop object: exactly (0.0) for the
+    embedded observer of the controller and for the observer node; a node that did not run is refused."""
+    embedded = wmr_runs['wmr_dob2_harmonic_n80']['run_dir']
+    node = wmr_runs['wmr_dob2_harmonic_n80_observer_node']['run_dir']
+    p = _replay_cli(embedded, '--node', 'drmpc_controller')
+    assert p.returncode == 0 and 'max |recorded - re-run| = 0 ' in p.stdout, p.stdout + p.stderr
+    p = _replay_cli(node, '--node', 'wmr_observer')
+    assert p.returncode == 0 and 'max |recorded - re-run| = 0 ' in p.stdout, p.stdout + p.stderr
+    p = _replay_cli(embedded, '--node', 'wmr_observer')
+    assert p.returncode == 2 and 'observer.mode embedded' in p.stderr
+    p = _replay_cli(embedded, '--node', 'drmpc_controler')
+    assert p.returncode == 2 and "did you mean 'drmpc_controller'" in p.stderr
+
+
+def test_replay_what_if_scores_other_observer_poles_against_the_true_disturbance(wmr_runs, tmp_path):
+    """--set re-runs the observer with other parameters on the recorded trajectory and scores it against
+    /robot/true_disturbance. Measured on a 20 s run: recorded 0.0041 m/s, poles 2x faster 0.0037, 4x slower
+    0.17 (the estimate lags the 1 and 2 rad/s harmonics). Asserted: the re-run of the recorded parameters
+    scores as recorded, and the slow poles score at least 5x worse than the recording."""
+    from dob_control_ros.replay import replay
+    run_dir = wmr_runs['wmr_dob2_harmonic_n80']['run_dir']
+    same = replay(run_dir, 'drmpc_controller', {'observer.dob2_poles': [-2.0, -2.5, -3.0, -3.5]})
+    assert same['max_abs_diff'] == 0.0
+    assert same['estimation_rms_rerun'] == same['estimation_rms_recorded'] < 0.02
+    slow = replay(run_dir, 'drmpc_controller', {'observer.dob2_poles': [-0.5, -0.6, -0.7, -0.8]})
+    assert slow['estimation_rms_rerun'] > 5 * slow['estimation_rms_recorded']
+    p = _replay_cli(run_dir, '--node', 'drmpc_controller', '--set', 'observer.dob2_poles=[-4, -4.5, -5, -5.5]',
+                    '--json', tmp_path / 'r.json')
+    assert p.returncode == 0 and 'RMS estimation error vs the true disturbance' in p.stdout
+    assert json.loads((tmp_path / 'r.json').read_text())['estimation_rms_rerun'] < 0.02
+    p = _replay_cli(run_dir, '--node', 'drmpc_controller', '--set', 'observer.dob2_poles=[1, 2, 3, 4]')
+    assert p.returncode == 2 and "'observer.dob2_poles'" in p.stderr and 'out of range' in p.stderr

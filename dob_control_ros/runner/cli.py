@@ -1,16 +1,4 @@
-"""Scenario runner: our stand-in for a launch file (``launch`` is not installable here).
-
-    python -m dob_control_ros.runner run wmr_dob2_harmonic_n80 [--duration 20]
-    python -m dob_control_ros.runner suite [scenario ...]      # several runs + comparison table
-    python -m dob_control_ros.runner list
-
-``run`` merges the scenario file over its base file into one ROS 2 parameter file
-(``<run_dir>/params.yaml``), starts the recorder, then every node of the scenario as its own OS
-process (``python -m <module> --ros-args --params-file <run_dir>/params.yaml``), shows progress,
-stops everything after the scenario's duration (or at Ctrl-C), closes the bag, and runs the
-offline checks on it. Processes get their own session so a terminal Ctrl-C reaches only the
-runner, which then stops the nodes first and the recorder last: nothing in flight is lost.
-"""
+"""The command line of the scenario runner (its usage: the package docstring, runner/__init__.py)."""
 import argparse
 import sys
 
@@ -21,7 +9,8 @@ from dob_control_ros.runner.suite import run_suite
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog='scenario_runner', description=__doc__,
+    from dob_control_ros import runner      # the usage text lives once, in the package docstring
+    ap = argparse.ArgumentParser(prog='scenario_runner', description=runner.__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest='cmd', required=True)
     r = sub.add_parser('run', help='run one scenario end to end')

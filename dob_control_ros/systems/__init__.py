@@ -49,8 +49,11 @@ class System:
     parameters: scenario node name -> 'module:attribute' of its parameter schema (a list of params.Param,
             ROS-free): the node declares it, the runner validates scenario files against it before launch.
     console_scripts: ros2 run name -> 'module:main' (setup.py installs them).
-    suite_tables: 'module:function', (reports) -> markdown of this system's rows of the suite ('' if none of
-            its scenarios ran)."""
+    suite_tables: 'module:function', (reports, comparisons) -> markdown of this system's rows of the suite
+            ('' if none of its scenarios ran).
+    replays: node name -> 'module:function', (run_dir, params, msgs, what_if) -> report dict with 'summary',
+            'compared', 'max_abs_diff', 'deterministic' (python -m dob_control_ros.replay); raise RuntimeError
+            for a run the node cannot be re-run on."""
     name: str
     seed: str
     description: str
@@ -59,6 +62,7 @@ class System:
     parameters: Dict[str, str] = field(default_factory=dict)
     console_scripts: Dict[str, str] = field(default_factory=dict)
     suite_tables: Optional[str] = None
+    replays: Dict[str, str] = field(default_factory=dict)
 
 
 class UnknownSystemError(ValueError):

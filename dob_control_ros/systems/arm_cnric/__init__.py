@@ -27,4 +27,5 @@ SYSTEM = System(
                 'arm_controller': f'{_HERE}.schema:CNRIC_PARAMS'},
     console_scripts={'cnric_controller': f'{_HERE}.cnric_controller:main'},
     suite_tables=f'{_HERE}.checks:arm_table',
+    replays={'arm_controller': f'{_HERE}.checks:replay_arm_controller'},
 )

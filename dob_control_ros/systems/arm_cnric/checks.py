@@ -23,7 +23,8 @@ import numpy as np
 from dob_control_ros.evaluation.metrics import finite_or_none as _f, loop_timing, message_counts, stamp_ns
 from dob_control_ros.evaluation.params import flat_params
 from dob_control_ros.evaluation.report import fmt_sig as _e, runs_of_kind, verdict_cell
-from dob_control_ros.systems.arm_cnric.schema import CNRIC_PARAMS, cnric_from_params, cnric_timing
+from dob_control_ros.systems.arm_cnric.loops import CnricLoop
+from dob_control_ros.systems.arm_cnric.schema import CNRIC_PARAMS, cnric_from_params
 from dob_control_ros.systems.euler_lagrange import interface as iface
 from dob_control_ros.systems.euler_lagrange.checks import applied_vs_commanded, plant_diagnostics
 from dob_control_ros.systems.euler_lagrange.schema import PLANT_PARAMS, make_model, per_joint, reference_from_params
@@ -188,31 +189,21 @@ def replay(cp, rows, idx, state_ns, js):
         ref = reference_from_params(cp, model.dof)
     except ValueError as exc:
         return {'replay_max_abs_diff': None, 'replay_error': str(exc)}
-    prev = t_ref0 = horizon = None
+    loop = CnricLoop(ctl, ref, cp)            # the node's own loop object
     worst = 0.0
     compared = missing = 0
     for i in range(rows.shape[0]):
         r = rows[i]
         if r[idx['status']][0] < 0:
-            prev = horizon = None
+            loop.interrupt()
             continue
         s = int(state_ns[i])
         st = js.get(s)
         if st is None:
             missing += 1
-            prev = horizon = None   # cannot follow the controller past a state we do not have
+            loop.interrupt()        # cannot follow the controller past a state we do not have
             continue
-        q, qd = st
-        if t_ref0 is None:
-            t_ref0 = s
-        if prev is None:
-            ctl.reset(q, qd)
-        catch_up, horizon_now = cnric_timing(cp, prev, s, horizon)           # as the node does
-        ctl.advance_nominal(catch_up)
-        q_d, qd_d, qdd_d = ref((s - t_ref0) * 1e-9)
-        out = ctl.step(q, qd, q_d, qd_d, qdd_d, dt=horizon_now)
-        horizon = horizon_now
-        prev = s
+        out = loop.step(s, *st).out
         diff = max(float(np.max(np.abs(out.tau_c - r[idx['tau_c']]))),
                    float(np.max(np.abs(out.tau_a - r[idx['tau_a']]))),
                    float(np.max(np.abs(out.e_nr - r[idx['e_nr']]))),
@@ -222,6 +213,24 @@ def replay(cp, rows, idx, state_ns, js):
         compared += 1
     return {'replay_max_abs_diff': worst if compared and not missing else None, 'replay_compared': compared,
             'replay_missing_states': missing}
+
+
+def replay_arm_controller(run_dir, params, msgs, what_if):
+    """python -m dob_control_ros.replay --node arm_controller: the C-NRIC node re-run through its loop object
+    over the recorded joint states (tau_c, tau_a, e_nr, G^T mu*, the command). Exact (0.0) without a QP; with
+    the QP warm-started tick by tick as in the node, ProxSuite given identical problems differs by ~3e-9 (the
+    scenario files allow 1e-6). With changed parameters the difference to the recording is the what-if."""
+    from dob_control_ros.evaluation.checks import checks_config
+    m, series = compute_arm(run_dir, params, msgs, checks_config(params))
+    if m.get('error') or m.get('replay_error'):
+        raise RuntimeError(m.get('error') or m['replay_error'])
+    out = {'compared': m['replay_compared'], 'max_abs_diff': m['replay_max_abs_diff'],
+           'deterministic': m.get('mode') == 'nric'}
+    out['summary'] = (f"arm_controller (C-NRIC): {out['compared']} ticks re-run, max |recorded - re-run| over "
+                      f"tau_c, tau_a, e_nr, G^T mu*, tau = {out['max_abs_diff']:.3g}"
+                      + (' (changed parameters: the difference is the what-if)' if what_if else
+                         ' (0 without a QP, ~1e-9 with ProxSuite)'))
+    return out
 
 
 def arm_table(reports, comparisons=None):

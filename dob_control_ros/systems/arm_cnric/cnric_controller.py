@@ -27,7 +27,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from dob_control_ros.systems.euler_lagrange import interface as iface
-from dob_control_ros.systems.arm_cnric.schema import CNRIC_PARAMS, cnric_from_params, cnric_timing
+from dob_control_ros.systems.arm_cnric.loops import CnricLoop
+from dob_control_ros.systems.arm_cnric.schema import CNRIC_PARAMS, cnric_from_params
 from dob_control_ros.systems.euler_lagrange.schema import make_model, per_joint, reference_from_params
 from dob_control_ros.nodes.common import (LoopStats, StateTriggeredController, check_joint_state, declare_parameters,
                                           latched_depth, latest_only_qos, monotonic_s, observer_controller_health,
@@ -50,13 +51,11 @@ class CnricController(StateTriggeredController):
         n = self.n = self.model.dof
         self.ctl = cnric_from_params(p, self.model)
         self.ref = reference_from_params(p, n)
+        self.loop = CnricLoop(self.ctl, self.ref, p)
         self.damping = per_joint(p, 'safe_damping', n)
         self.names = list(self.model.joint_names)
         self.latest = None
         self.latest_arrival_ns = None
-        self.prev_stamp_ns = None      # stamp of the last good sample; None: restart the nominal robot
-        self.horizon = None            # how far the last step advanced the nominal robot
-        self.t_ref0 = None
         self.input_state = 'waiting'
         self.rejected = {'nan': 0, 'size': 0, 'stale': 0}
         self.qp_active_ticks = 0
@@ -111,7 +110,7 @@ class CnricController(StateTriggeredController):
         return None, q, qd
 
     def _reject(self, why, qd):
-        self.prev_stamp_ns = None           # restart the nominal robot from the next good sample
+        self.loop.interrupt()               # restart the nominal robot from the next good sample
         return self.reject_state(why, qd, self.ctl.torque_limit)
 
     def tick(self):
@@ -133,40 +132,28 @@ class CnricController(StateTriggeredController):
         if qd is not None and qd.shape == (self.n,):
             row[vec['qd_r']] = qd
         if why is None:
-            if self.t_ref0 is None:
-                self.t_ref0 = stamp_ns
-            if self.prev_stamp_ns is None:
-                self.ctl.reset(q, qd)
-                self.nominal_restarts += 1
-            catch_up, dt = cnric_timing(self.p, self.prev_stamp_ns, stamp_ns, self.horizon)
-            q_d, qd_d, qdd_d = self.ref((stamp_ns - self.t_ref0) * 1e-9)
             try:
-                # A sample later than the last step's horizon (a missed one): bring the nominal robot to this
-                # sample's time first, so e_nr compares the two robots at the same instant.
-                self.ctl.advance_nominal(catch_up)
-                row[vec['q_n']], row[vec['qd_n']] = self.ctl.q_n, self.ctl.qd_n
-                out = self.ctl.step(q, qd, q_d, qd_d, qdd_d, dt=dt)
-                self.horizon = dt
-                if not np.all(np.isfinite(out.tau)):
-                    raise FloatingPointError(f'non-finite torque {out.tau}')
+                k = self.loop.step(stamp_ns, q, qd)
             except Exception as exc:  # noqa: BLE001 - whatever pinocchio/ProxSuite raise: never die in the loop
                 self.get_logger().error(f'control law failed ({type(exc).__name__}: {exc}): safe damping torque',
                                         throttle_duration_sec=1.0)
                 why = 'compute'
             else:
+                out = k.out
+                self.nominal_restarts += int(k.restarted)
                 self.input_state = 'ok'
-                self.prev_stamp_ns = stamp_ns
                 tau = out.tau
                 self.qp_active_ticks += int(bool(np.any(out.gtmu != 0.0)))
                 if self.ctl.qp is not None:
                     self.solve_ring[self.solve_i] = out.solve_time
                     self.solve_i = (self.solve_i + 1) % self.solve_ring.size
+                row[vec['q_n']], row[vec['qd_n']] = k.q_n, k.qd_n
                 row[col['status']] = iface.NRIC_STATUS['fallback' if out.fallback else out.status]
                 row[col['solve_time']] = out.solve_time
-                row[col['dt']] = dt
-                row[col['catch_up']] = catch_up
-                for name, v in (('qdd', out.qdd), ('tau_c', out.tau_c), ('q_d', q_d), ('qd_d', qd_d),
-                                ('qdd_d', qdd_d), ('tau_a', out.tau_a), ('e_nr', out.e_nr), ('lambda', out.lam),
+                row[col['dt']] = k.dt
+                row[col['catch_up']] = k.catch_up
+                for name, v in (('qdd', out.qdd), ('tau_c', out.tau_c), ('q_d', k.q_d), ('qd_d', k.qd_d),
+                                ('qdd_d', k.qdd_d), ('tau_a', out.tau_a), ('e_nr', out.e_nr), ('lambda', out.lam),
                                 ('phi_n', out.phi_n), ('gtmu', out.gtmu)):
                     row[vec[name]] = v
         if why is not None:

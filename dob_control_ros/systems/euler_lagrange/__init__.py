@@ -34,4 +34,5 @@ SYSTEM = System(
                      'teleop_controller': f'{_HERE}.teleop_controller:main',
                      'operator_environment': 'sim_nodes.operator_environment:main'},
     suite_tables=f'{_HERE}.checks:suite_tables',
+    replays={'phantom_controller': f'{_HERE}.checks:replay_phantom_controller'},
 )

@@ -24,6 +24,7 @@ from dob_control_ros.evaluation.metrics import finite_or_none as _f, loop_timing
 from dob_control_ros.evaluation.params import flat_params
 from dob_control_ros.evaluation.report import fmt_sig as _e, report_kind, runs_of_kind, verdict_cell
 from dob_control_ros.systems.euler_lagrange import interface as iface
+from dob_control_ros.systems.euler_lagrange.loops import ElObserverLoop, JointSample
 from dob_control_ros.systems.euler_lagrange.schema import (CTC_PARAMS, PLANT_PARAMS, TELEOP_PARAMS, SinusoidReference,
                                                            make_model, observer_from_params, per_joint)
 
@@ -140,7 +141,7 @@ def compute_ctc(run_dir, params, msgs, cfg):
             tau_held = held_torque(true_model, q, qd, qdd, tau_phys)
             lumped = nom.mass_matrix(q) @ qdd + nom.nonlinear_effects(q, qd) - tau_held
         rows.append(((s - t0) * 1e-9, q, np.array(pt.positions), lumped, np.array(pt.effort),
-                     pt.time_from_start.sec + 1e-9 * pt.time_from_start.nanosec))
+                     pt.time_from_start.sec + 1e-9 * pt.time_from_start.nanosec, s))
     t = np.array([r[0] for r in rows])
     q = np.array([r[1] for r in rows])
     qr = np.array([r[2] for r in rows])
@@ -184,11 +185,42 @@ def compute_ctc(run_dir, params, msgs, cfg):
     metrics['message_counts'] = counts
     for topic_name, c in counts.items():
         metrics['message_count_' + topic_name.lstrip('/').replace('/', '_')] = c
-    metrics.update(replay_ctc_observer(cp, nom, msgs, prefix))
-    series = {'kind': 'el_ctc', 'names': names, 't': t, 'q': q, 'qr': qr, 'lumped': lumped, 'tau_hat': tau_hat,
+    rep = replay_ctc_observer(cp, nom, msgs, prefix)
+    series_rerun = rep.pop('observer_replay_estimates', {})
+    metrics.update(rep)
+    series = {'kind': 'el_ctc', 'names': names, 't': t, 'stamps_ns': [r[6] for r in rows], 'q': q, 'qr': qr,
+              'lumped': lumped, 'tau_hat': tau_hat,
               'window_start_s': w0, 'observer': cp['observer.type'],
-              'control_periods': np.diff(np.sort(cmd_t)), 'period': period}
+              'control_periods': np.diff(np.sort(cmd_t)), 'period': period, 'rerun_tau_hat': series_rerun}
     return metrics, series
+
+
+def replay_phantom_controller(run_dir, params, msgs, what_if):
+    """python -m dob_control_ros.replay --node phantom_controller: the CTC node's observer re-run through its
+    loop object (deterministic: 0.0); the CTC law is not compared (it is algebra on the same samples). With
+    changed parameters, the RMS estimation error against the lumped disturbance (eq. 24 from the bag) from
+    the window start on, per joint, recorded and re-run."""
+    from dob_control_ros.evaluation.checks import checks_config
+    cfg = checks_config(params)
+    metrics, series = compute_ctc(run_dir, params, msgs, cfg)
+    if metrics.get('error') or metrics.get('observer_replay_error'):
+        raise RuntimeError(metrics.get('error') or metrics['observer_replay_error'])
+    out = {'compared': metrics['observer_replay_compared'], 'max_abs_diff': metrics['observer_replay_max_abs_diff'],
+           'deterministic': True, 'observer_type': metrics['observer']}
+    if not what_if:
+        out['summary'] = (f"phantom_controller (observer): {out['compared']} estimates re-run, max |recorded - "
+                          f"re-run| = {out['max_abs_diff']:.3g} N m (deterministic: 0 expected)")
+        return out
+    w = series['t'] >= metrics['window_start_s']
+    rerun = np.array([series['rerun_tau_hat'].get(s, np.full(len(series['names']), np.nan))
+                      for s in series['stamps_ns']])
+    out['estimation_rms_recorded'] = _rms(series['tau_hat'][w] - series['lumped'][w]).tolist()
+    out['estimation_rms_rerun'] = _rms(rerun[w] - series['lumped'][w]).tolist()
+    fmt = lambda v: '[' + ', '.join(f'{x:.3g}' for x in v) + ']'  # noqa: E731
+    out['summary'] = (f"phantom_controller (observer {out['observer_type']}): {out['compared']} estimates re-run "
+                      f"with changed parameters; RMS estimation error per joint vs the lumped disturbance: "
+                      f"recorded {fmt(out['estimation_rms_recorded'])} N m, re-run {fmt(out['estimation_rms_rerun'])} N m")
+    return out
 
 
 def replay_ctc_observer(cp, nom, msgs, prefix):
@@ -204,7 +236,8 @@ def replay_ctc_observer(cp, nom, msgs, prefix):
     except ValueError as exc:
         return {'observer_replay_max_abs_diff': None, 'observer_replay_error': str(exc)}
     states = {stamp_ns(m): m for _, m in msgs.get(iface.topic(prefix, iface.JOINT_STATES), [])}
-    prev = None
+    loop = ElObserverLoop(obs, cp['observer.max_gap_s'])       # the node's own loop object
+    rerun = {}
     worst = 0.0
     compared = missing = 0
     for _, m in msgs.get(iface.topic(prefix, iface.CONTROLLER_STATE), []):
@@ -216,16 +249,13 @@ def replay_ctc_observer(cp, nom, msgs, prefix):
         if st is None:
             missing += 1
             continue
-        q, qd = np.array(st.position), np.array(st.velocity)
-        if prev is None or not obs.initialized or (s - prev[0]) * 1e-9 > cp['observer.max_gap_s']:
-            obs.reset(q, qd)
-        elif s != prev[0]:
-            obs.advance(prev[1], prev[2], np.array(st.effort), (s - prev[0]) * 1e-9, q, qd)
-        prev = (s, q, qd)
-        worst = max(worst, float(np.max(np.abs(obs.estimate(qd) - rec))))
+        res = loop.step(JointSample(s, np.array(st.position), np.array(st.velocity), np.array(st.effort)))
+        worst = max(worst, float(np.max(np.abs(res.tau_hat - rec))))
+        rerun[s] = res.tau_hat
         compared += 1
     return {'observer_replay_max_abs_diff': worst if compared and not missing else None,
-            'observer_replay_compared': compared, 'observer_replay_missing_states': missing}
+            'observer_replay_compared': compared, 'observer_replay_missing_states': missing,
+            'observer_replay_estimates': rerun}
 
 
 # --------------------------------------------------------------------------- teleoperation

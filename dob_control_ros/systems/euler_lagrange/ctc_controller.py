@@ -22,6 +22,7 @@ from dob_control_ros.controllers.ctc import ComputedTorqueController, damping_to
 from dob_control_ros.nodes.common import (LoopStats, ParameterError, StateTriggeredController, check_joint_state,
                                           declare_parameters, latched_depth, latest_only_qos, monotonic_s, ns_to_stamp,
                                           observer_controller_health, reliable_qos, run_node, stamp_to_ns)
+from dob_control_ros.systems.euler_lagrange.loops import ElObserverLoop, JointSample
 from dob_control_ros.systems.euler_lagrange.schema import (CTC_PARAMS, SinusoidReference, make_model, observer_from_params,
                                       per_joint)
 
@@ -44,10 +45,10 @@ class CtcController(StateTriggeredController):
             raise ParameterError(f"parameter 'ctc.*': {exc}") from None
         self.damping = per_joint(p, 'safe_damping', n)
         self.observer = observer_from_params(p, self.model, self.ref)
+        self.loop = ElObserverLoop(self.observer, p['observer.max_gap_s'])
         self.use_measured = p['observer.input'] == 'measured'
         self.names = list(self.model.joint_names)
         self.latest = None          # newest JointState message
-        self.prev = None            # (stamp_ns, q, qd) of the last sample used
         self.t_ref0 = None
         self.last_cmd = np.zeros(n)
         self.input_state = 'waiting'
@@ -117,15 +118,10 @@ class CtcController(StateTriggeredController):
             self.input_state = 'ok'
             if self.t_ref0 is None:
                 self.t_ref0 = stamp_ns
-            if (self.prev is None or not self.observer.initialized
-                    or (stamp_ns - self.prev[0]) * 1e-9 > self.p['observer.max_gap_s']):
-                self.observer.reset(q, qd)
-            elif stamp_ns != self.prev[0]:
-                applied = np.asarray(msg.effort, dtype=float) if self.use_measured else self.last_cmd
-                self.observer.advance(self.prev[1], self.prev[2], applied, (stamp_ns - self.prev[0]) * 1e-9, q, qd)
-            self.prev = (stamp_ns, q, qd)
+            applied = np.asarray(msg.effort, dtype=float) if self.use_measured else self.last_cmd
+            est = self.loop.step(JointSample(stamp_ns, q, qd, applied))
             try:
-                tau_hat = self.observer.estimate(qd)
+                tau_hat = est.tau_hat
                 qr, qdr, qddr = self.ref((stamp_ns - self.t_ref0) * 1e-9)
                 tau, _, clamped = self.ctc.torque(q, qd, qr, qdr, qddr, tau_hat)
                 if not np.all(np.isfinite(tau)):
@@ -139,7 +135,7 @@ class CtcController(StateTriggeredController):
                 tau = damping_torque(qd, self.damping, self.ctc.torque_limit)
                 tau_hat = np.full(self.n, math.nan)
                 qr = qdr = qddr = np.full(self.n, math.nan)
-                self.observer.initialized = False
+                self.loop.restart()
                 why = 'compute'
             self.clamped += int(clamped)
         self.last_cmd = tau

@@ -1,14 +1,15 @@
 """DRMPC controller node (seed 000): disturbance observer + CasADi MPC at a fixed rate.
 
-Each tick, as the seed's loop: (1) estimate d_v from the newest odometry and the observer state,
-(2) solve the MPC for u~_f*, (3) execute u_f = u~_f*(0) - [d_hat, 0]^T and keep (xi, u_f) for
-the observer update at the start of the next tick (wmr_dob.py explains the ordering).
+Each tick, as the seed's loop: (1) estimate d_v from the newest odometry (the observer's step,
+loops.WmrObserverLoop; or, with observer.mode: node, the wmr_observer node's estimate of the newest
+sample it has answered), (2) solve the MPC for u~_f*, (3) execute u_f = u~_f*(0) - [d_hat, 0]^T and
+keep u_f for the observer update at the start of the next tick (wmr_dob.py explains the ordering).
 
 Bad input (odometry or leader missing, older than the timeout, non-finite, wrong frame) never
 reaches the plant: the node sends zero velocity, logs (throttled), reports ERROR on /diagnostics
 and re-initialises the observer from its last estimate once good input returns. Every tick is
-recorded on /controller/mpc_status so the observer can be replayed offline bit for bit
-(bag/observer_replay.py holds the contract).
+recorded on /controller/mpc_status so the observer can be re-run offline bit for bit
+(observer_replay.py; python -m dob_control_ros.replay).
 """
 import math
 from collections import deque
@@ -24,9 +25,10 @@ from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, Par
                                           key_values, monotonic_s, ns_to_stamp, percentiles_ms,
                                           quaternion_to_yaw, reliable_qos, run_node, stamp_to_ns,
                                           yaw_to_quaternion)
-from dob_control_ros.observers.wmr_dob import make_wmr_observer
+from dob_control_ros.systems.wheeled_robot.loops import ObserverSample, WmrObserverLoop, odom_to_xi
 from dob_control_ros.systems.wheeled_robot.schema import DRMPC_PARAMS as PARAMS
 from dob_control_ros.systems.wheeled_robot.interface import (CMD_VEL, DISTURBANCE_ESTIMATE, LEADER_ODOM, MPC_STATUS,
+                                                             OBSERVER_ESTIMATE,
                                            MPC_STATUS_NAME, PLAN, ROBOT_ODOM)
 
 
@@ -50,18 +52,21 @@ class DrmpcController(DobNode):
         p = self.p = declare_parameters(self, PARAMS)
         self.delta = p['control_period']
         try:
-            self.observer = make_wmr_observer(p['observer.type'], self.delta, p['observer.dob1_gain'],
-                                              p['observer.dob2_frequencies'], p['observer.dob2_poles'])
+            self.observer = WmrObserverLoop.from_params(p)
             self.mpc = DisturbanceRejectionMPC(self.mpc_params(p))
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
 
         self.odom = None
         self.odom_inputs = deque(maxlen=500)   # (stamp_ns, v, w) of recent odometry samples
+        # observer.mode node: recent odometry samples and the observer node's estimates, by stamp
+        self.node_observer = p['observer.mode'] == 'node'
+        self.recent_odom = deque(maxlen=200)
+        self.estimates = {}
+        self.estimate_stamps = deque()
         self.leader = None
-        self.prev = None            # (xi, cmd, stamp_ns) of the last tick that ran the observer
-        self.need_reset = True
-        self.last_estimate = None   # observer estimate state at the last good tick (for re-init)
+        self.prev = None            # (cmd, stamp_ns) of the last tick that ran the observer
+        self.need_reset = True      # the observer restarts from its last estimate when input returns
         self.tick_count = 0
         self.input_error = 'missing'
         self.rejected = {'missing': 0, 'nan': 0, 'frame': 0, 'stale': 0}
@@ -74,6 +79,8 @@ class DrmpcController(DobNode):
 
         self.create_subscription(Odometry, ROBOT_ODOM, self.on_odom, reliable_qos(10))
         self.create_subscription(Odometry, LEADER_ODOM, self.on_leader, reliable_qos(10))
+        if self.node_observer:
+            self.create_subscription(TwistStamped, OBSERVER_ESTIMATE, self.on_estimate, reliable_qos(100))
         self.pub_cmd = self.create_counted_publisher(TwistStamped, CMD_VEL, reliable_qos(LATCHED_DEPTH, latched_history=True))
         self.pub_est = self.create_counted_publisher(TwistStamped, DISTURBANCE_ESTIMATE,
                                                      reliable_qos(LATCHED_DEPTH, latched_history=True))
@@ -102,6 +109,7 @@ class DrmpcController(DobNode):
 
     def on_odom(self, msg):
         self.odom = msg
+        self.recent_odom.append(msg)
         t = msg.twist.twist
         self.odom_inputs.append((stamp_to_ns(msg.header.stamp), t.linear.x, t.angular.z))
 
@@ -123,6 +131,20 @@ class DrmpcController(DobNode):
     def on_leader(self, msg):
         self.leader = msg
 
+    def on_estimate(self, msg):
+        stamp = stamp_to_ns(msg.header.stamp)
+        self.estimates[stamp] = float(msg.twist.linear.x)
+        self.estimate_stamps.append(stamp)
+        while len(self.estimate_stamps) > 400:
+            self.estimates.pop(self.estimate_stamps.popleft(), None)
+
+    def odom_with_estimate(self):
+        """observer.mode node: the newest odometry sample the observer node has answered (None if none yet)."""
+        for msg in reversed(self.recent_odom):
+            if stamp_to_ns(msg.header.stamp) in self.estimates:
+                return msg
+        return None
+
     # ------------------------------------------------------------------ tick
     def tick(self):
         start = monotonic_s()
@@ -130,18 +152,21 @@ class DrmpcController(DobNode):
         self.stats.tick_start(now_ns * 1e-9)
         self.tick_count += 1
         timeout = self.p['odom_timeout_s']
-        why = _odom_problem(self.odom, self.p['expected_frame'], now_ns, timeout)
+        odom = self.odom_with_estimate() if self.node_observer else self.odom
+        why = _odom_problem(odom, self.p['expected_frame'], now_ns, timeout)
+        if why == 'missing' and self.node_observer and self.odom is not None:
+            why = 'observer_missing'
         if not why:
             why = _odom_problem(self.leader, self.p['expected_frame'], now_ns, timeout)
             why = f'leader_{why}' if why else ''
         if why:
             self.reject(why, now_ns)
         else:
-            self.control(now_ns)
+            self.control(now_ns, odom)
         self.stats.tick_end(monotonic_s() - start)
 
     def reject(self, why, now_ns):
-        key = why.replace('leader_', '')
+        key = why.replace('leader_', '').replace('observer_', '')
         self.rejected[key] += 1
         if why != self.input_error:
             self.get_logger().error(f'input rejected ({why}): sending zero velocity')
@@ -152,32 +177,32 @@ class DrmpcController(DobNode):
         self.publish_cmd(now_ns, 0.0, 0.0)
         self.publish_status(now_ns, input_ok=False, input_error=why, observer_event='none')
 
-    def control(self, now_ns):
-        if self.input_error:
-            self.get_logger().info(f'input ok again (was {self.input_error})')
-        self.input_error = ''
-        odom, leader = self.odom, self.leader
-        stamp_ns = stamp_to_ns(odom.header.stamp)
-        pose = odom.pose.pose
-        xi = np.array([pose.position.x, pose.position.y, quaternion_to_yaw(pose.orientation)])
-        obs = self.observer
-        dt = 0.0
-        extra = {}
-        if self.need_reset or self.prev is None:
-            obs.reset(xi, self.last_estimate)
-            event = 'reset'
-            self.need_reset = False
-        else:
-            prev_xi, prev_cmd, prev_stamp = self.prev
-            dt = (stamp_ns - prev_stamp) * 1e-9
+    def embedded_observer(self, stamp_ns, xi, extra):
+        """One step of the observer in this node: (d_hat, event, dt)."""
+        u_obs = None
+        restart = self.need_reset or self.prev is None
+        if not restart:
+            prev_cmd, prev_stamp = self.prev
             u_obs = prev_cmd
             if self.p['observer.input'] == 'measured':
                 u_obs = self.measured_input(prev_stamp, stamp_ns, prev_cmd)
                 extra['observer_u_v'], extra['observer_u_w'] = float(u_obs[0]), float(u_obs[1])
-            obs.advance(prev_xi, u_obs, dt, xi)
-            event = 'advance'
-        d_hat = obs.estimate(xi)
-        self.last_estimate = obs.estimate_state(xi)
+        est = self.observer.step(ObserverSample(stamp_ns, xi, u_obs, restart))
+        self.need_reset = False
+        return est.d_hat, est.event, est.dt
+
+    def control(self, now_ns, odom):
+        if self.input_error:
+            self.get_logger().info(f'input ok again (was {self.input_error})')
+        self.input_error = ''
+        leader = self.leader
+        stamp_ns = stamp_to_ns(odom.header.stamp)
+        xi = odom_to_xi(odom)
+        extra = {'odom_age_s': (now_ns - stamp_ns) * 1e-9}
+        if self.node_observer:
+            d_hat, event, dt = self.estimates[stamp_ns], 'node', 0.0
+        else:
+            d_hat, event, dt = self.embedded_observer(stamp_ns, xi, extra)
 
         lp = leader.pose.pose
         xi_r = np.array([lp.position.x, lp.position.y, quaternion_to_yaw(lp.orientation)])
@@ -221,7 +246,7 @@ class DrmpcController(DobNode):
         self.pub_est(self.est_msg)
         self.publish_status(now_ns, input_ok=True, input_error='', observer_event=event, observer_dt=dt,
                             odom_stamp_ns=stamp_ns, d_hat=float(d_hat), **extra, **fields)
-        self.prev = (xi, np.array(cmd, dtype=float), stamp_ns)
+        self.prev = (np.array(cmd, dtype=float), stamp_ns)
         if res is not None and self.p['publish_plan'] and res.u_tilde_plan is not None:
             self.publish_plan(now_ns, xi, res.u_tilde_plan)
 

@@ -6,44 +6,18 @@ operations in the same order, a correct recording is reproduced to the last bit 
 practice ``max_abs_diff == 0.0``; the scenario threshold is ~1e-9). This does not depend on
 wall-clock luck, which is why it is the strongest check a loaded CI machine can run.
 
-CONTRACT (the DRMPC controller node follows exactly this per-tick protocol)
-===========================================================================
-Construction, once, from the node's parameters (``drmpc_controller`` in params.yaml)::
+What is re-run: the node's own loop object, ``loops.WmrObserverLoop``, built from the run's
+``drmpc_controller`` parameters (over the schema's defaults) and stepped with one ``ObserverSample``
+per control tick that ran the observer. The recording says what the node fed it, per tick (status
+``tick`` = k on /controller/mpc_status, keys in ``interface.MPC_STATUS_KEYS``):
 
-    observer = make_wmr_observer(observer.type, control_period, observer.dob1_gain,
-                                 observer.dob2_frequencies, observer.dob2_poles)
-    previous = None          # "previous estimate state", see below
-    prev_xi = prev_cmd = None
-
-At every control tick k (status ``tick`` = k, one DiagnosticStatus per tick on
-/controller/mpc_status, keys in ``interface.MPC_STATUS_KEYS``):
-
-1. ``xi = odom_to_xi(odom)`` of the /robot/odom sample used this tick; its header stamp is
-   the status key ``odom_stamp_ns`` (int ns). ``odom_to_xi`` below is THE conversion
-   (x, y from pose.pose.position, yaw = atan2(2(w z + x y), 1 - 2(y^2 + z^2)) with
-   ``math.atan2``); the node imports it from here so both use identical arithmetic.
-2. ``observer_event`` is one of
-     * ``'reset'``:   ``observer.reset(xi, previous)``, then
-                      ``d_hat = observer.estimate(xi)``. (DOB1: ``reset(xi, 0.0 if previous is
-                      None else previous)``; DOB2: ``reset(xi, previous)``, None on the first
-                      reset = zero state; none: ``reset(xi)``.)
-     * ``'advance'``: ``observer.advance(prev_xi, u, observer_dt)`` with u = (observer_u_v,
-       observer_u_w) when the status has them (observer.input = measured), else prev_cmd, and the
-       tick's xi as xi_next; then
-                      ``d_hat = observer.estimate(xi)``; ``observer_dt`` (status key, float s)
-                      is the dt actually used (the node computes it from the odom stamps).
-     * ``'none'``:    no observer call, no estimate this tick (e.g. input rejected).
-   After a 'reset' or 'advance': ``previous = observer.estimate_state(xi)`` (DOB1: the scalar
-   estimate; DOB2: ``observer.estimate_state(xi)`` vector, i.e. the previous estimate state
-   that a later reset continues from; none: None), ``d_hat`` is written to the status key
-   ``d_hat`` (``repr(float)``) and published on /controller/disturbance_estimate
-   (twist.linear.x, header stamp = ``odom_stamp_ns``).
-3. Every tick (any event): ``prev_xi = xi`` (None if that tick had no usable odometry),
-   ``prev_cmd = (cmd_v, cmd_w)`` = the command executed this tick (status keys
-   ``cmd_v``/``cmd_w``, also on /cmd_vel).
-
-An 'advance' needs a previous reset and a usable ``prev_xi``/``prev_cmd``; a recording that
-violates that is reported as not replayable (``ReplayError``).
+* ``observer_event``: 'reset' (a restart from the last estimate: the first tick, or input back after a
+  rejection), 'advance', or 'none' (input rejected: no step, no estimate);
+* ``odom_stamp_ns``: the /robot/odom sample used (its pose is xi, ``loops.odom_to_xi``);
+* the input: ``observer_u_v``/``observer_u_w`` when the node measured it (observer.input = measured),
+  else the previous tick's command (``cmd_v``/``cmd_w``);
+* ``observer_dt``: the interval the node advanced over (checked against the stamps' interval);
+* ``d_hat``: the estimate, also published on /controller/disturbance_estimate (stamp = odom stamp).
 
 The floats in mpc_status are ``repr()`` strings, so ``float(value)`` restores them exactly.
 No rclpy in here: the offline tools run without ROS.
@@ -55,8 +29,8 @@ import numpy as np
 from dob_control_ros.bag.run import RunInputError, load_params, read_run
 from dob_control_ros.evaluation.metrics import stamp_ns
 from dob_control_ros.evaluation.params import flatten_dotted, node_params, parse_float
-from dob_control_ros.models.unicycle import yaw_from_quaternion
 from dob_control_ros.systems.wheeled_robot import interface as wi
+from dob_control_ros.systems.wheeled_robot.loops import ObserverSample, WmrObserverLoop, odom_to_xi
 
 
 class ReplayError(RuntimeError):
@@ -64,14 +38,6 @@ class ReplayError(RuntimeError):
 
 
 # --------------------------------------------------------------------------- message helpers
-def odom_to_xi(msg):
-    """nav_msgs/Odometry -> xi = [x, y, yaw] (the conversion both node and replay use)."""
-    p = msg.pose.pose.position
-    q = msg.pose.pose.orientation
-    return np.array([float(p.x), float(p.y),
-                     yaw_from_quaternion(float(q.x), float(q.y), float(q.z), float(q.w))])
-
-
 def status_dicts(items, name=wi.MPC_STATUS_NAME):
     """/controller/mpc_status messages -> list of (header_stamp_ns, {key: value_str})."""
     out = []
@@ -94,24 +60,63 @@ def sort_by_tick(statuses):
 
 # --------------------------------------------------------------------------- observer protocol
 def observer_from_params(controller_params):
-    """(kind, observer) as the node builds it: the recorded drmpc_controller parameters over the node's
+    """(kind, WmrObserverLoop) as the node builds it: the recorded drmpc_controller parameters over the node's
     declared defaults (schema.DRMPC_PARAMS), so that a scenario that leaves a parameter out replays with the
     value the node used."""
-    from dob_control_ros.observers.wmr_dob import make_wmr_observer
     from dob_control_ros.systems.wheeled_robot.schema import DRMPC_PARAMS
     p = flatten_dotted(controller_params, out={q.name: q.default for q in DRMPC_PARAMS})
-    kind = p['observer.type']
     try:
-        return kind, make_wmr_observer(kind, float(p['control_period']), dob1_gain=p['observer.dob1_gain'],
-                                       dob2_frequencies=p['observer.dob2_frequencies'],
-                                       dob2_poles=p['observer.dob2_poles'])
+        return p['observer.type'], WmrObserverLoop.from_params(p)
     except (TypeError, ValueError) as exc:
         raise ReplayError(f'observer parameters invalid: {exc}') from exc
 
 
+def replay_observer_node(msgs, params):
+    """observer.mode node: re-run the wmr_observer node's loop over its recorded steps (/observer/status:
+    event, input; the pose from /robot/odom) and compare with its published estimates; then check that every
+    controller tick used the observer's estimate of the sample it names. Same result keys as replay_messages."""
+    from dob_control_ros.systems.wheeled_robot.schema import OBSERVER_PARAMS
+    p = flatten_dotted(node_params(params, 'wmr_observer'), out={q.name: q.default for q in OBSERVER_PARAMS})
+    try:
+        loop = WmrObserverLoop.from_params(p)
+    except (TypeError, ValueError) as exc:
+        raise ReplayError(f'wmr_observer parameters invalid: {exc}') from exc
+    steps = sorted(status_dicts(msgs.get(wi.OBSERVER_STATUS, []), wi.OBSERVER_STATUS_NAME),
+                   key=lambda s: int(s[1].get('step', 0)))
+    if not steps:
+        raise ReplayError(f'no {wi.OBSERVER_STATUS} messages')
+    if steps[0][1].get('event') != 'reset' or int(steps[0][1].get('step', 0)) != 1:
+        raise ReplayError(f"the recording of the observer starts at step {steps[0][1].get('step')} "
+                          f"({steps[0][1].get('event')}), not at its first reset: its state is unknown")
+    odom = {}
+    for _, m in msgs.get(wi.ROBOT_ODOM, []):
+        odom.setdefault(stamp_ns(m), m)
+    published = {stamp_ns(m): float(m.twist.linear.x) for _, m in msgs.get(wi.OBSERVER_ESTIMATE, [])}
+    stamps, recorded, replayed, recorded_topic = [], [], [], []
+    for _, st in steps:
+        stamp = int(st['odom_stamp_ns'])
+        if stamp not in odom:
+            raise ReplayError(f"observer step {st.get('step')}: /robot/odom sample {stamp} not in the bag")
+        u = (parse_float(st['u_v']), parse_float(st['u_w']))
+        res = loop.step(ObserverSample(stamp, tuple(odom_to_xi(odom[stamp])), u, restart=st['event'] == 'reset'))
+        stamps.append(stamp)
+        replayed.append(res.d_hat)
+        recorded.append(parse_float(st['d_hat']))
+        recorded_topic.append(published.get(stamp, math.nan))
+    by_stamp = dict(zip(stamps, replayed))
+    used = [(int(st['odom_stamp_ns']), parse_float(st['d_hat'])) for _, st in
+            status_dicts(msgs.get(wi.MPC_STATUS, [])) if st.get('observer_event') == 'node']
+    used_diff = [abs(by_stamp.get(s, math.nan) - d) for s, d in used]
+    return _summary(p['observer.type'], stamps, [None] * len(stamps), recorded, replayed, recorded_topic,
+                    extra_diff=used_diff)
+
+
 def replay_messages(msgs, params):
     """Replay over already-loaded messages ({topic: [(log_ns, msg)]}) and the params dict."""
-    kind, observer = observer_from_params(node_params(params, 'drmpc_controller'))
+    cp = node_params(params, 'drmpc_controller')
+    if flatten_dotted(cp).get('observer.mode', 'embedded') == 'node':
+        return replay_observer_node(msgs, params)
+    kind, observer = observer_from_params(cp)
     statuses = sort_by_tick(status_dicts(msgs.get(wi.MPC_STATUS, [])))
     if not statuses:
         raise ReplayError(f'no {wi.MPC_STATUS} messages')
@@ -123,7 +128,6 @@ def replay_messages(msgs, params):
         topic_est.setdefault(stamp_ns(m), []).append(float(m.twist.linear.x))
 
     stamps, ticks, recorded, replayed, recorded_topic = [], [], [], [], []
-    previous = None
     prev_xi = prev_cmd = None
     was_reset = False
     for _, st in statuses:
@@ -139,32 +143,31 @@ def replay_messages(msgs, params):
             if xi is None:
                 raise ReplayError(f"tick {st.get('tick')}: /robot/odom sample with stamp "
                                   f'{ostamp} not in the bag')
-            if event == 'reset':
-                observer.reset(xi, previous)
-                was_reset = True
-            else:
+            u = None
+            if event == 'advance':
                 if not was_reset:
                     raise ReplayError(f"tick {st.get('tick')}: 'advance' before any 'reset'")
                 if prev_xi is None or prev_cmd is None:
                     raise ReplayError(f"tick {st.get('tick')}: 'advance' without a previous "
                                       'state/command')
-                try:
-                    dt = parse_float(st['observer_dt'])
-                except (KeyError, ValueError) as exc:
-                    raise ReplayError(f"tick {st.get('tick')}: bad observer_dt") from exc
                 u = prev_cmd
                 if 'observer_u_v' in st:  # observer.input = measured: the input the node used
                     u = (parse_float(st['observer_u_v']), parse_float(st['observer_u_w']))
-                observer.advance(prev_xi, u, dt, xi)
-            d_hat = float(observer.estimate(xi))
-            previous = observer.estimate_state(xi)
+            result = observer.step(ObserverSample(ostamp, xi, u, restart=event == 'reset'))
+            was_reset = True
+            try:
+                if event == 'advance' and parse_float(st['observer_dt']) != result.dt:
+                    raise ReplayError(f"tick {st.get('tick')}: the node advanced over {st['observer_dt']} s, "
+                                      f'the stamps give {result.dt!r} s')
+            except (KeyError, ValueError) as exc:
+                raise ReplayError(f"tick {st.get('tick')}: bad observer_dt") from exc
             try:
                 rec = parse_float(st['d_hat'])
             except (KeyError, ValueError):
                 rec = math.nan
             stamps.append(ostamp)
             ticks.append(st.get('tick'))
-            replayed.append(d_hat)
+            replayed.append(result.d_hat)
             recorded.append(rec)
             queue = topic_est.get(ostamp)
             recorded_topic.append(queue.pop(0) if queue else math.nan)
@@ -176,6 +179,10 @@ def replay_messages(msgs, params):
         except (KeyError, ValueError):
             prev_cmd = None
 
+    return _summary(kind, stamps, ticks, recorded, replayed, recorded_topic)
+
+
+def _summary(kind, stamps, ticks, recorded, replayed, recorded_topic, extra_diff=()):
     if not replayed:
         raise ReplayError('no tick produced an estimate (no reset/advance events)')
     replayed_a = np.asarray(replayed)
@@ -187,10 +194,12 @@ def replay_messages(msgs, params):
 
     def worst(diff):
         # a NaN on either side is a mismatch, not a value to skip
-        return math.inf if not np.all(np.isfinite(diff)) else float(np.max(diff))
+        diff = np.asarray(diff, dtype=float)
+        return 0.0 if not diff.size else math.inf if not np.all(np.isfinite(diff)) else float(np.max(diff))
 
     d_s = worst(diff_status)
     d_t = worst(diff_topic)
+    d_u = worst(extra_diff)
     return {
         'observer_type': kind,
         'stamps_ns': [int(s) for s in stamps],
@@ -200,8 +209,9 @@ def replay_messages(msgs, params):
         'replayed': replayed_a.tolist(),
         'max_abs_diff_status': d_s,
         'max_abs_diff_topic': d_t,
+        'max_abs_diff_used': d_u,
         'missing_topic_estimates': missing_topic,
-        'max_abs_diff': max(d_s, d_t),
+        'max_abs_diff': max(d_s, d_t, d_u),
     }
 
 
@@ -213,7 +223,8 @@ def replay_wmr_observer(run_dir):
     (inf if anything is missing or non-finite). Raises ReplayError / RunInputError.
     """
     params = load_params(run_dir)
-    msgs = read_run(run_dir, topics=[wi.MPC_STATUS, wi.ROBOT_ODOM, wi.DISTURBANCE_ESTIMATE])
+    msgs = read_run(run_dir, topics=[wi.MPC_STATUS, wi.ROBOT_ODOM, wi.DISTURBANCE_ESTIMATE, wi.OBSERVER_STATUS,
+                                     wi.OBSERVER_ESTIMATE])
     return replay_messages(msgs, params)
 
 

@@ -33,6 +33,9 @@ DRMPC_PARAMS = [
     Param('observer.input', 'measured', "input the observer integrates: 'measured' = mean wheel input "
           "from odometry twists (robust to timer phase), 'commanded' = the last command (seed-literal)",
           choices=('measured', 'commanded')),
+    Param('observer.mode', 'embedded', "'embedded': the observer runs in this node at each tick; 'node': the "
+          "wmr_observer node estimates at each odometry sample and this node uses its estimate for the sample it "
+          "controls from", choices=('embedded', 'node')),
     Param('observer.dob1_gain', 10.0, 'DOB1 gain L1 (0 < L1 < 2/delta)', '1/s', 0.0, 1e4),
     Param('observer.dob2_frequencies', [1.0, 2.0], 'DOB2 known harmonic frequencies c_i', 'rad/s', 0.0, 1e4),
     Param('observer.dob2_poles', [-2.0, -2.5, -3.0, -3.5], 'DOB2 continuous error poles (2 per frequency)',
@@ -83,4 +86,19 @@ LEADER_PARAMS = [
     Param('initial_pose', [0.0, 0.0, 0.0], 'leader initial pose [x, y, theta]', 'm, m, rad', -1e3, 1e3, length=3),
     Param('publish_period', 0.01, 'publish period', 's', 0.001, 1.0),
     Param('frame_id', ODOM_FRAME, 'odometry frame'),
+]
+
+
+# wmr_observer (observer_node.py): the same observer as its own node, one step per odometry sample.
+OBSERVER_PARAMS = [
+    Param('control_period', 0.05, "the observer's design period delta (the controller's: DOB2 is discretised "
+          'with it, and a longer interval is split into steps no longer than it)', 's', 0.001, 1.0),
+    Param('observer.type', 'dob2', 'disturbance observer', choices=OBSERVER_KINDS),
+    Param('observer.dob1_gain', 10.0, 'DOB1 gain L1 (0 < L1 < 2/delta)', '1/s', 0.0, 1e4),
+    Param('observer.dob2_frequencies', [1.0, 2.0], 'DOB2 known harmonic frequencies c_i', 'rad/s', 0.0, 1e4),
+    Param('observer.dob2_poles', [-2.0, -2.5, -3.0, -3.5], 'DOB2 continuous error poles (2 per frequency)',
+          '1/s', -1e4, 0.0),
+    Param('restart_gap_s', 0.5, 'an odometry gap longer than this (or a bad sample) restarts the observer from '
+          'its last estimate', 's', 0.001, 10.0),
+    Param('expected_frame', ODOM_FRAME, 'frame_id that odometry must carry'),
 ]
