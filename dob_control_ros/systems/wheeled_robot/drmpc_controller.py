@@ -132,8 +132,14 @@ class DrmpcController(DobNode):
         self.leader = msg
 
     def on_estimate(self, msg):
+        d_hat = float(msg.twist.linear.x)
+        if not math.isfinite(d_hat):
+            # Never control from it: the sample counts as unanswered, and the controller keeps using the
+            # newest answered one until that is older than odom_timeout_s (then zero velocity).
+            self.get_logger().error('non-finite estimate from the observer node: ignored', throttle_duration_sec=2.0)
+            return
         stamp = stamp_to_ns(msg.header.stamp)
-        self.estimates[stamp] = float(msg.twist.linear.x)
+        self.estimates[stamp] = d_hat
         self.estimate_stamps.append(stamp)
         while len(self.estimate_stamps) > 400:
             self.estimates.pop(self.estimate_stamps.popleft(), None)
