@@ -26,7 +26,8 @@ class Param:
     """One declared parameter: name, default (its type is the parameter's type), unit, meaning, range.
 
     ``low``/``high`` bound numbers (and every element of numeric arrays); ``choices`` bounds strings;
-    ``length`` fixes an array's size; ``check`` is an extra predicate with its own message.
+    ``length`` fixes an array's size; ``check`` is an extra predicate with its own message; ``array_of`` is
+    the element type of a list whose default is empty (float: a double array; default: strings).
     """
     name: str
     default: Any
@@ -37,6 +38,7 @@ class Param:
     choices: Optional[Sequence[str]] = None
     length: Optional[int] = None
     check: Optional[Callable[[Any], Optional[str]]] = None
+    array_of: Optional[type] = None
 
     def allowed(self):
         if self.choices is not None:

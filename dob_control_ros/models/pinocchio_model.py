@@ -77,6 +77,9 @@ class PinocchioModel(EulerLagrangeModel):
         self.data = model.createData()
         self.dof = int(model.nv)
         self.joint_names = tuple(model.names[1:])  # names[0] is 'universe'
+        # The URDF's <limit effort=...> per joint [N m]; inf where it gives none (pinocchio reads 0 then).
+        eff = np.asarray(model.effortLimit, dtype=float).copy()
+        self.effort_limits = np.where(eff > 0.0, eff, np.inf)
         self._zero = np.zeros(self.dof)
 
     @classmethod

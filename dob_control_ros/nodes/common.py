@@ -45,10 +45,10 @@ def declare_parameters(node, params: Sequence[Param]) -> dict:
         try:
             if isinstance(p.default, list) and not p.default:
                 # rclpy cannot infer a type from an empty list (and '[]' on the command line leaves
-                # the parameter uninitialised): declare it as a string array, unset = [].
+                # the parameter uninitialised): declare it by its element type, unset = [].
+                kind = Parameter.Type.DOUBLE_ARRAY if p.array_of is float else Parameter.Type.STRING_ARRAY
                 try:
-                    value = list(node.declare_parameter(p.name, Parameter.Type.STRING_ARRAY,
-                                                        p.descriptor()).value or [])
+                    value = list(node.declare_parameter(p.name, kind, p.descriptor()).value or [])
                 except ParameterUninitializedException:
                     value = []
             else:

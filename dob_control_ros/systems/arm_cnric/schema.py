@@ -5,6 +5,8 @@ ParameterError naming the parameter.
 """
 import math
 
+import numpy as np
+
 from dob_control_ros.params import Param, ParameterError
 from dob_control_ros.systems.euler_lagrange.schema import model_params, per_joint
 
@@ -23,24 +25,23 @@ CNRIC_PARAMS = model_params('model.', 'nominal model') + [
     Param('mode', 'enr_bounds', "'nric' (no QP), 'enr_bounds' (eqs. 14, 18-22), 'torque_limit' (eqs. 23-27)",
           choices=('nric', 'enr_bounds', 'torque_limit')),
     Param('gains.k_tau_a', [132.0], '(L + I/gamma^2) per joint (seed 001: 132 I)', 'N m s/rad', 1e-9, 1e9),
-    Param('gains.l_p', [14.0, 14.0, 8.0, 8.0, 8.0, 8.0], 'L_p per joint (seed 001: diag(14, 14, 8, 8, 8, 8))', '1/s',
-          1e-9, 1e9),
-    Param('gains.k_v', [7.0, 7.0, 5.0, 5.0, 4.0, 4.0], 'k_v per joint (seed 001)', '1/s', 1e-9, 1e9),
-    Param('gains.k_p', [20.0, 20.0, 14.0, 14.0, 11.0, 11.0], 'k_p per joint (seed 001)', '1/s^2', 1e-9, 1e9),
+    Param('gains.l_p', [14.0], 'L_p per joint; one value = every joint (seed 001: diag(14, 14, 8, 8, 8, 8), '
+          'config/arm_base.yaml)', '1/s', 1e-9, 1e9),
+    Param('gains.k_v', [7.0], 'k_v per joint (seed 001: 7, 7, 5, 5, 4, 4)', '1/s', 1e-9, 1e9),
+    Param('gains.k_p', [20.0], 'k_p per joint (seed 001: 20, 20, 14, 14, 11, 11)', '1/s^2', 1e-9, 1e9),
     Param('bounds.e_nr_upper', [0.005], 'upper bound of e_nr (Experiment 1: 0.005 rad)', 'rad', -10.0, 10.0),
     Param('bounds.e_nr_lower', [-0.005], 'lower bound of e_nr', 'rad', -10.0, 10.0),
-    Param('bounds.tau_a_upper', [18.0, 18.0, 8.0, 8.0, 2.0, 2.0], 'upper bound of tau_a (Experiment 2; the seed '
+    Param('bounds.tau_a_upper', [18.0], 'upper bound of tau_a (Experiment 2: 18, 18, 8, 8, 2, 2; the seed '
           'gives 5 values, joint 6 repeats joint 5)', 'N m', -1e6, 1e6),
-    Param('bounds.tau_a_lower', [-18.0, -18.0, -8.0, -8.0, -2.0, -2.0], 'lower bound of tau_a', 'N m', -1e6, 1e6),
-    Param('bounds.phi_upper', [0.2, 0.2, 0.2, 0.2, 0.4, 0.4], 'upper bound of (1 - lambda) phi_n (Experiment 2)',
+    Param('bounds.tau_a_lower', [-18.0], 'lower bound of tau_a', 'N m', -1e6, 1e6),
+    Param('bounds.phi_upper', [0.2], 'upper bound of (1 - lambda) phi_n (Experiment 2: 0.2 x 4, 0.4 x 2)',
           'rad/s^2', -1e6, 1e6),
-    Param('bounds.phi_lower', [-0.2, -0.2, -0.2, -0.2, -0.4, -0.4], 'lower bound of (1 - lambda) phi_n',
-          'rad/s^2', -1e6, 1e6),
+    Param('bounds.phi_lower', [-0.2], 'lower bound of (1 - lambda) phi_n', 'rad/s^2', -1e6, 1e6),
     Param('lambda_cost', 1e-3, 'c of the |lambda|^2 term (24)', '', 1e-12, 1e12),
     Param('qp.eps_abs', 1e-9, 'ProxSuite absolute tolerance', '', 1e-14, 1.0),
     Param('qp.max_iter', 1000, 'ProxSuite iteration limit (a QP that hits it falls back to NRIC)', '', 1, 100000),
-    Param('torque_limit', [150.0, 150.0, 150.0, 28.0, 28.0, 28.0], 'actuator torque limit per joint, enforced '
-          'after the law', 'N m', 1e-9, math.inf),
+    Param('torque_limit', [], "actuator torque limit per joint, enforced after the law; empty = the URDF's "
+          '<limit effort> (inf where it gives none)', 'N m', 1e-9, math.inf, array_of=float),
     Param('safe_damping', [5.0], 'D of the safe command -D q\' on a bad or stale state', 'N m s/rad', 0.0, 1e4),
     Param('state_timeout_s', 0.25, 'a state older than this (by arrival) is stale: safe damping torque', 's',
           1e-5, 10.0),
@@ -51,6 +52,14 @@ CNRIC_PARAMS = model_params('model.', 'nominal model') + [
     Param('reference.phases', [0.0], 'per joint', 'rad', -100.0, 100.0),
 ]
 
+
+
+def torque_limit(p, model):
+    """torque_limit per joint: the parameter (1 value = every joint), or with none given the model's URDF effort
+    limits (inf for a model without them)."""
+    if not list(p['torque_limit']) and getattr(model, 'effort_limits', None) is not None:
+        return np.asarray(model.effort_limits, dtype=float).copy()
+    return per_joint(p, 'torque_limit', model.dof, math.inf, positive=True, allow_inf=True)
 
 
 def cnric_from_params(p, model):
@@ -64,7 +73,7 @@ def cnric_from_params(p, model):
             enr_bound=per_joint(p, 'bounds.e_nr_upper', n), enr_lower=per_joint(p, 'bounds.e_nr_lower', n),
             tau_a_bound=per_joint(p, 'bounds.tau_a_upper', n), tau_a_lower=per_joint(p, 'bounds.tau_a_lower', n),
             phi_bound=per_joint(p, 'bounds.phi_upper', n), phi_lower=per_joint(p, 'bounds.phi_lower', n),
-            c=p['lambda_cost'], torque_limit=per_joint(p, 'torque_limit', n, math.inf, positive=True, allow_inf=True),
+            c=p['lambda_cost'], torque_limit=torque_limit(p, model),
             eps_abs=p['qp.eps_abs'], max_iter=p['qp.max_iter'])
     except ParameterError:
         raise

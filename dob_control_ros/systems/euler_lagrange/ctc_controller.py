@@ -5,7 +5,8 @@ Per tick (control_period, 1 kHz as in the PHANToM experiment):
   1. take the newest P/joint_states sample; reject it (safe torque -D q', diagnostic ERROR) if it is
      non-finite, the wrong size, or older than state_timeout_s;
   2. advance the observer from the previous sample to this one with the torque applied over that
-     interval (observer.input: 'measured' = the plant's reported effort, 'commanded' = what we sent);
+     interval: the plant's reported effort (observer.input 'measured', the only choice: the plant latches a
+     command once per cycle, so our own command is applied one interval after we send it);
   3. tau = clip(tau_n(q, q', q_r, q_r', q_r'') - tau_hat) and publish it with the stamp of the state it answers
      (a lockstep plant pairs answers with states by it; a watchdog tick repeats the last stamp, which such a
      plant ignores). The tick time is when the command arrives (the recorder's receive time).
