@@ -16,7 +16,8 @@ from dob_control_ros.bag.run import load_params, read_run
 from scenario_helpers import assert_comparisons_pass, assert_passed, run_all
 from seed_references import replay_ctc_with_reference
 
-PHANTOM = ('el_phantom_nodob', 'el_phantom_ldob', 'el_phantom_velocity_ldob', 'el_phantom_ndob')
+PHANTOM = ('el_phantom_nodob', 'el_phantom_ldob', 'el_phantom_velocity_ldob', 'el_phantom_ndob',
+           'el_phantom_ndob_observer_node')
 PHANTOM_SIM_S = 6.0
 TELEOP = ('teleop_nodob', 'teleop_ndob')
 TELEOP_SIM_S = 30.0
@@ -39,7 +40,8 @@ def test_phantom_run_passes_its_checks(phantom_runs, name):
 
 def test_phantom_observers_compare_as_in_table_2(phantom_runs):
     # NDOB vs no DOB on both joints, vs both LDOBs on joint 3, and the LDOBs vs no DOB where they help.
-    assert_comparisons_pass(phantom_runs, {'el_phantom_ndob': 6, 'el_phantom_ldob': 1, 'el_phantom_velocity_ldob': 2})
+    assert_comparisons_pass(phantom_runs, {'el_phantom_ndob': 6, 'el_phantom_ldob': 1, 'el_phantom_velocity_ldob': 2,
+                                           'el_phantom_ndob_observer_node': 2})
     assert (Path(phantom_runs['el_phantom_ndob']['run_dir']) / 'plots' / 'tracking.png').is_file()
 
 
@@ -80,3 +82,14 @@ def test_replay_reproduces_the_ctc_observer_and_scores_a_what_if(phantom_runs):
     slow = replay(run_dir, 'phantom_controller', {'observer.alpha_d': 0.1 * alpha_d})
     assert len(slow['estimation_rms_rerun']) == 2            # PHANToM joints 1 and 3
     assert slow['estimation_rms_rerun'][-1] > 4 * slow['estimation_rms_recorded'][-1]
+
+
+def test_phantom_ndob_as_its_own_node_gives_the_embedded_run_exactly(phantom_runs):
+    """Lockstep on simulated time: with the NDOB as its own node (el_observer) the controller acts on each state
+    once the observer's estimate of it is in; the plant waits for the answer, so the run is the embedded one
+    bit for bit (every metric of the physics identical), and the controller used the observer's estimates
+    (its re-run: 0.0)."""
+    emb, node = phantom_runs['el_phantom_ndob']['metrics'], phantom_runs['el_phantom_ndob_observer_node']['metrics']
+    for key in ('tracking_rms_joint1', 'tracking_rms_joint3', 'estimation_rms_joint1', 'estimation_rms_joint3'):
+        assert node[key] == emb[key], key
+    assert node['observer_replay_max_abs_diff'] == 0.0

@@ -92,6 +92,10 @@ def load_scenario(name, validate=True):
         if i < len(chain) - 1:
             params.get(RUNNER_SECTION, {}).get('ros__parameters', {}).pop('compare', None)
     params[RUNNER_SECTION]['ros__parameters']['scenario'] = path.stem
+    for dst, src in ((params[RUNNER_SECTION]['ros__parameters'].get('share_sections') or {}).items()
+                     if isinstance(params[RUNNER_SECTION]['ros__parameters'].get('share_sections'), dict) else ()):
+        if src in params and isinstance(params[src], dict):
+            params[dst] = deep_merge(params[src], params.get(dst) or {})
     if validate:
         kind = validate_merged(params, str(path))
         for p, data in chain:

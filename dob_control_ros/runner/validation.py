@@ -24,6 +24,8 @@ RUNNER_KEYS = {
     'checks': 'max_<metric> / min_<metric> thresholds (and the kind\'s settings): decide the verdict',
     'timing_checks': 'wall-clock thresholds: reported, not part of the verdict',
     'compare': 'cross-run ratios against baseline scenarios (suite)',
+    'share_sections': '{node: other node}: the node runs with a copy of the other\'s parameters (its own section '
+                      'overlays it): an observer node with its controller\'s model and observer settings',
 }
 ROS_BUILTIN_PARAMS = ('use_sim_time',)
 
@@ -114,6 +116,10 @@ def validate_merged(params, where):
     for node in runner['nodes']:
         if node not in modules:
             raise _unknown(f'{where}: {RUNNER_SECTION}.nodes', node, modules, 'node')
+    shared = runner.get('share_sections') or {}
+    if not isinstance(shared, dict) or any(d not in modules or s not in params for d, s in shared.items()):
+        raise ScenarioError(f'{where}: {RUNNER_SECTION}.share_sections must map node names to sections of the '
+                            f'file, got {shared!r}')
     try:
         if float(runner['duration_s']) <= 0.0:
             raise ValueError

@@ -47,6 +47,11 @@ class CtcController(StateTriggeredController):
         self.damping = per_joint(p, 'safe_damping', n)
         self.observer = observer_from_params(p, self.model, self.ref)
         self.loop = ElObserverLoop(self.observer, p['observer.max_gap_s'])
+        # observer.mode node: states wait here for the el_observer node's estimate of them
+        self.node_observer = p['observer.mode'] == 'node'
+        self.pending = {}               # stamp -> (state, arrival ns)
+        self.early_estimates = {}       # stamp -> tau_hat
+        self.node_tau_hat = None
         self.use_measured = p['observer.input'] == 'measured'
         self.names = list(self.model.joint_names)
         self.latest = None          # newest JointState message
@@ -64,6 +69,9 @@ class CtcController(StateTriggeredController):
         # depth 1: act on the newest state; 2 with a lockstep plant, which waits for the answer to every state.
         self.create_subscription(JointState, iface.topic(pre, iface.JOINT_STATES), self.on_state,
                                  latest_only_qos() if p['state_queue_depth'] == 1 else reliable_qos(p['state_queue_depth']))
+        if self.node_observer:
+            self.create_subscription(JointState, iface.topic(pre, iface.OBSERVER_ESTIMATE), self.on_estimate,
+                                     reliable_qos(max(10, p['state_queue_depth'])))
         self.cmd_msg = JointState(name=self.names)
         self.state_msg = JointTrajectory(joint_names=self.names)
         self.state_pt = JointTrajectoryPoint()
@@ -85,6 +93,31 @@ class CtcController(StateTriggeredController):
             self.timer = self.create_timer(p['control_period'], self.tick)
         else:
             self.timer = self.create_timer(0.5 * p['state_timeout_s'], self.watchdog)
+
+    def on_state(self, msg):
+        if not self.node_observer:
+            return super().on_state(msg)
+        stamp = stamp_to_ns(msg.header.stamp)
+        self.pending[stamp] = (msg, self.now_ns())
+        self._act_on(stamp)
+
+    def on_estimate(self, msg):
+        """observer.mode node: the estimate may arrive before or after the state it answers (two publishers, no
+        order between them); the state is acted on once both are in, as the embedded mode acts on the state."""
+        stamp = stamp_to_ns(msg.header.stamp)
+        self.early_estimates[stamp] = np.asarray(msg.effort, dtype=float)
+        self._act_on(stamp)
+
+    def _act_on(self, stamp):
+        if stamp not in self.pending or stamp not in self.early_estimates:
+            for d in (self.pending, self.early_estimates):
+                while len(d) > 50:
+                    d.pop(next(iter(d)))
+            return
+        self.latest, self.latest_arrival_ns = self.pending.pop(stamp)
+        self.node_tau_hat = self.early_estimates.pop(stamp)
+        if self.active:
+            self.tick()
 
     def _check(self, msg, now_ns):
         why, q, qd = check_joint_state(msg, self.n, self.names)
@@ -119,10 +152,14 @@ class CtcController(StateTriggeredController):
             self.input_state = 'ok'
             if self.t_ref0 is None:
                 self.t_ref0 = stamp_ns
-            applied = np.asarray(msg.effort, dtype=float) if self.use_measured else self.last_cmd
-            est = self.loop.step(JointSample(stamp_ns, q, qd, applied))
             try:
-                tau_hat = est.tau_hat
+                if self.node_observer:
+                    tau_hat = self.node_tau_hat
+                    if tau_hat is None or tau_hat.shape != (self.n,) or not np.all(np.isfinite(tau_hat)):
+                        raise ValueError(f'unusable estimate from the observer node: {tau_hat}')
+                else:
+                    applied = np.asarray(msg.effort, dtype=float) if self.use_measured else self.last_cmd
+                    tau_hat = self.loop.step(JointSample(stamp_ns, q, qd, applied)).tau_hat
                 qr, qdr, qddr = self.ref((stamp_ns - self.t_ref0) * 1e-9)
                 tau, _, clamped = self.ctc.torque(q, qd, qr, qdr, qddr, tau_hat)
                 if not np.all(np.isfinite(tau)):

@@ -64,6 +64,7 @@ CONTROLLER_STATE = 'controller/state'
 NRIC_STATE = 'controller/nric'
 CONTACT_WRENCH = 'contact_wrench'
 ESTIMATE = 'controller/estimate'
+OBSERVER_ESTIMATE = 'observer/estimate'      # el_observer: JointState, effort = tau_hat, stamp = the state's
 HAND_TARGET = '/operator/hand_target'
 DIAGNOSTICS = '/diagnostics'
 
@@ -78,6 +79,7 @@ TYPES = {
     ESTIMATE: 'geometry_msgs/msg/WrenchStamped',
     NRIC_STATE: 'std_msgs/msg/Float64MultiArray',
     CONTACT_WRENCH: 'geometry_msgs/msg/WrenchStamped',
+    OBSERVER_ESTIMATE: 'sensor_msgs/msg/JointState',
 }
 
 

@@ -134,6 +134,9 @@ CTC_PARAMS = model_params('model.', 'nominal model') + [
     Param('safe_damping', [0.0], 'D of the safe command -D q\' on bad or stale state', 'N m s/rad', 0.0, 1e4),
     Param('state_timeout_s', 0.005, 'a state older than this is stale (a few periods)', 's', 1e-4, 10.0),
     Param('observer.type', 'ndob', 'disturbance observer', choices=OBSERVER_TYPES),
+    Param('observer.mode', 'embedded', "'embedded': the observer runs in this node; 'node': the el_observer node "
+          "(same parameters) estimates at each state and this node acts on a state once its estimate is in",
+          choices=('embedded', 'node')),
     Param('observer.input', 'measured', "torque the observer integrates: the plant-reported effort (the "
           "torque applied over the interval). Our own command is not offered: the plant latches commands once "
           "per cycle, so the command of a tick is applied one interval later", choices=('measured',)),
