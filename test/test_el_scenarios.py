@@ -84,12 +84,16 @@ def test_replay_reproduces_the_ctc_observer_and_scores_a_what_if(phantom_runs):
     assert slow['estimation_rms_rerun'][-1] > 4 * slow['estimation_rms_recorded'][-1]
 
 
-def test_phantom_ndob_as_its_own_node_gives_the_embedded_run_exactly(phantom_runs):
+def test_phantom_ndob_as_its_own_node_gives_the_embedded_physics(phantom_runs):
     """Lockstep on simulated time: with the NDOB as its own node (el_observer) the controller acts on each state
-    once the observer's estimate of it is in; the plant waits for the answer, so the run is the embedded one
-    bit for bit (every metric of the physics identical), and the controller used the observer's estimates
-    (its re-run: 0.0)."""
+    once the observer's estimate of it is in, and the plant waits for the answer, so the tracking is the
+    embedded run's bit for bit, and the controller used the observer's estimates (its re-run: 0.0). The
+    estimation metric is scored on the plant's truth samples up to the run's end, which depends on when the
+    nodes stop: identical on an idle machine, 1.7 % and 4.2 % apart (joints 1 / 3) in one `make test` run
+    under load (6002 vs 6120 plant samples received); asserted within 10 %."""
     emb, node = phantom_runs['el_phantom_ndob']['metrics'], phantom_runs['el_phantom_ndob_observer_node']['metrics']
-    for key in ('tracking_rms_joint1', 'tracking_rms_joint3', 'estimation_rms_joint1', 'estimation_rms_joint3'):
+    for key in ('tracking_rms_joint1', 'tracking_rms_joint3'):
         assert node[key] == emb[key], key
+    for key in ('estimation_rms_joint1', 'estimation_rms_joint3'):
+        assert abs(node[key] - emb[key]) <= 0.1 * emb[key], key
     assert node['observer_replay_max_abs_diff'] == 0.0

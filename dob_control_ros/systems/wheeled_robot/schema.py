@@ -8,6 +8,16 @@ from dob_control_ros.params import Param
 from dob_control_ros.systems.wheeled_robot.interface import ODOM_FRAME
 
 
+# The observer's parameters, declared once: the controller (embedded observer) and wmr_observer share them.
+OBSERVER_TYPE = Param('observer.type', 'dob2', 'disturbance observer', choices=OBSERVER_KINDS)
+OBSERVER_GAINS = [
+    Param('observer.dob1_gain', 10.0, 'DOB1 gain L1 (0 < L1 < 2/delta)', '1/s', 0.0, 1e4),
+    Param('observer.dob2_frequencies', [1.0, 2.0], 'DOB2 known harmonic frequencies c_i', 'rad/s', 0.0, 1e4),
+    Param('observer.dob2_poles', [-2.0, -2.5, -3.0, -3.5], 'DOB2 continuous error poles (2 per frequency)',
+          '1/s', -1e4, 0.0),
+]
+
+
 # drmpc_controller
 def _diag2(v):
     return None if len(v) == 2 and all(x >= 0.0 for x in v) else 'must be 2 non-negative diagonal entries'
@@ -29,17 +39,14 @@ DRMPC_PARAMS = [
     Param('feasibility.k1', 1.0, 'terminal-controller gain k1 in r', '', 1e-6, 1e3),
     Param('feasibility.k2', 1.0, 'terminal-controller gain k2 in r', '', 1e-6, 1e3),
     Param('feasibility.epsilon_fraction', 1.0, 'epsilon = fraction * r (seed: epsilon <= r)', '', 1e-6, 1.0),
-    Param('observer.type', 'dob2', 'disturbance observer', choices=OBSERVER_KINDS),
+    OBSERVER_TYPE,
     Param('observer.input', 'measured', "input the observer integrates: 'measured' = mean wheel input "
           "from odometry twists (robust to timer phase), 'commanded' = the last command (seed-literal)",
           choices=('measured', 'commanded')),
     Param('observer.mode', 'embedded', "'embedded': the observer runs in this node at each tick; 'node': the "
           "wmr_observer node estimates at each odometry sample and this node uses its estimate for the sample it "
           "controls from", choices=('embedded', 'node')),
-    Param('observer.dob1_gain', 10.0, 'DOB1 gain L1 (0 < L1 < 2/delta)', '1/s', 0.0, 1e4),
-    Param('observer.dob2_frequencies', [1.0, 2.0], 'DOB2 known harmonic frequencies c_i', 'rad/s', 0.0, 1e4),
-    Param('observer.dob2_poles', [-2.0, -2.5, -3.0, -3.5], 'DOB2 continuous error poles (2 per frequency)',
-          '1/s', -1e4, 0.0),
+    *OBSERVER_GAINS,
     Param('solver.name', 'sqp_qrqp+ipopt', 'NLP solver behind CasADi (a+b: b retries when a fails)', choices=SOLVERS),
     Param('solver.max_iter', 100, 'NLP iteration limit', '', 1, 10000),
     Param('solver.time_budget_fraction', 0.4, 'time budget of one solve attempt as a fraction of control_period (two attempts at most)', '',
@@ -93,11 +100,8 @@ LEADER_PARAMS = [
 OBSERVER_PARAMS = [
     Param('control_period', 0.05, "the observer's design period delta (the controller's: DOB2 is discretised "
           'with it, and a longer interval is split into steps no longer than it)', 's', 0.001, 1.0),
-    Param('observer.type', 'dob2', 'disturbance observer', choices=OBSERVER_KINDS),
-    Param('observer.dob1_gain', 10.0, 'DOB1 gain L1 (0 < L1 < 2/delta)', '1/s', 0.0, 1e4),
-    Param('observer.dob2_frequencies', [1.0, 2.0], 'DOB2 known harmonic frequencies c_i', 'rad/s', 0.0, 1e4),
-    Param('observer.dob2_poles', [-2.0, -2.5, -3.0, -3.5], 'DOB2 continuous error poles (2 per frequency)',
-          '1/s', -1e4, 0.0),
+    OBSERVER_TYPE,
+    *OBSERVER_GAINS,
     Param('restart_gap_s', 0.5, 'an odometry gap longer than this (or a bad sample) restarts the observer from '
           'its last estimate', 's', 0.001, 10.0),
     Param('expected_frame', ODOM_FRAME, 'frame_id that odometry must carry'),
