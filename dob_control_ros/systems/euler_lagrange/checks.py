@@ -25,8 +25,8 @@ from dob_control_ros.evaluation.params import flat_params
 from dob_control_ros.evaluation.report import fmt_sig as _e, report_kind, runs_of_kind, verdict_cell
 from dob_control_ros.systems.euler_lagrange import interface as iface
 from dob_control_ros.systems.euler_lagrange.loops import ElObserverLoop, JointSample
-from dob_control_ros.systems.euler_lagrange.schema import (CTC_PARAMS, PLANT_PARAMS, TELEOP_PARAMS, SinusoidReference,
-                                                           make_model, observer_from_params, per_joint)
+from dob_control_ros.systems.euler_lagrange.schema import (CTC_PARAMS, PLANT_PARAMS, TELEOP_PARAMS, make_model,
+                                                           observer_from_params, reference_from_params)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -230,9 +230,7 @@ def replay_ctc_observer(cp, nom, msgs, prefix):
         return {'observer_replay_max_abs_diff': None,
                 'observer_replay_error': "observer.input 'commanded': only the 'measured' input is replayed"}
     try:
-        ref = SinusoidReference(*(per_joint(cp, k, nom.dof) for k in (
-            'reference.offsets', 'reference.amplitudes', 'reference.frequencies', 'reference.phases')))
-        obs = observer_from_params(cp, nom, ref)
+        obs = observer_from_params(cp, nom, reference_from_params(cp, nom.dof))
     except ValueError as exc:
         return {'observer_replay_max_abs_diff': None, 'observer_replay_error': str(exc)}
     states = {stamp_ns(m): m for _, m in msgs.get(iface.topic(prefix, iface.JOINT_STATES), [])}

@@ -24,8 +24,8 @@ from dob_control_ros.nodes.common import (LoopStats, ParameterError, StateTrigge
                                           declare_parameters, latched_depth, latest_only_qos, monotonic_s, ns_to_stamp,
                                           observer_controller_health, reliable_qos, run_node, stamp_to_ns)
 from dob_control_ros.systems.euler_lagrange.loops import ElObserverLoop, JointSample
-from dob_control_ros.systems.euler_lagrange.schema import (CTC_PARAMS, SinusoidReference, make_model, observer_from_params,
-                                      per_joint)
+from dob_control_ros.systems.euler_lagrange.schema import (CTC_PARAMS, make_model, observer_from_params, per_joint,
+                                                           reference_from_params)
 
 class CtcController(StateTriggeredController):
     events_executor = True   # 1 kHz: see nodes/common.make_executor
@@ -35,8 +35,7 @@ class CtcController(StateTriggeredController):
         p = self.p = declare_parameters(self, CTC_PARAMS)
         self.model = make_model(p)
         n = self.n = self.model.dof
-        self.ref = SinusoidReference(per_joint(p, 'reference.offsets', n), per_joint(p, 'reference.amplitudes', n),
-                                     per_joint(p, 'reference.frequencies', n), per_joint(p, 'reference.phases', n))
+        self.ref = reference_from_params(p, n)
         try:
             self.ctc = ComputedTorqueController(self.model, per_joint(p, 'ctc.kp', n), per_joint(p, 'ctc.kd', n),
                                                 p['ctc.gain_space'],

@@ -14,8 +14,8 @@ from dob_control_ros.nodes.common import (DobNode, LoopStats, check_joint_state,
                                           latest_only_qos, monotonic_s, reliable_qos, run_node, stamp_to_ns)
 from dob_control_ros.systems.euler_lagrange import interface as iface
 from dob_control_ros.systems.euler_lagrange.loops import ElObserverLoop, JointSample
-from dob_control_ros.systems.euler_lagrange.schema import (CTC_PARAMS, SinusoidReference, make_model,
-                                                           observer_from_params, per_joint)
+from dob_control_ros.systems.euler_lagrange.schema import (CTC_PARAMS, make_model, observer_from_params,
+                                                           reference_from_params)
 
 
 class ElObserverNode(DobNode):
@@ -27,9 +27,8 @@ class ElObserverNode(DobNode):
         p = self.p = declare_parameters(self, CTC_PARAMS)
         self.model = make_model(p)
         n = self.n = self.model.dof
-        ref = SinusoidReference(*(per_joint(p, k, n) for k in (
-            'reference.offsets', 'reference.amplitudes', 'reference.frequencies', 'reference.phases')))
-        self.loop = ElObserverLoop(observer_from_params(p, self.model, ref), p['observer.max_gap_s'])
+        self.loop = ElObserverLoop(observer_from_params(p, self.model, reference_from_params(p, n)),
+                                   p['observer.max_gap_s'])
         self.names = list(self.model.joint_names)
         self.rejected = {}
         self.stats = LoopStats(p['control_period'])

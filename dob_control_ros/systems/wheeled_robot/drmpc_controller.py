@@ -25,25 +25,11 @@ from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, Par
                                           key_values, monotonic_s, ns_to_stamp, percentiles_ms,
                                           quaternion_to_yaw, reliable_qos, run_node, stamp_to_ns,
                                           yaw_to_quaternion)
-from dob_control_ros.systems.wheeled_robot.loops import ObserverSample, WmrObserverLoop, odom_to_xi
+from dob_control_ros.systems.wheeled_robot.loops import ObserverSample, WmrObserverLoop, odom_problem, odom_to_xi
 from dob_control_ros.systems.wheeled_robot.schema import DRMPC_PARAMS as PARAMS
 from dob_control_ros.systems.wheeled_robot.interface import (CMD_VEL, DISTURBANCE_ESTIMATE, LEADER_ODOM, MPC_STATUS,
                                                              OBSERVER_ESTIMATE,
                                            MPC_STATUS_NAME, PLAN, ROBOT_ODOM)
-
-
-def _odom_problem(msg, expected_frame, now_ns, timeout_s):
-    """Why an odometry message cannot be used, or '' if it can."""
-    if msg is None:
-        return 'missing'
-    p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
-    if not all(math.isfinite(x) for x in (p.x, p.y, q.x, q.y, q.z, q.w, t.linear.x, t.angular.z)):
-        return 'nan'
-    if msg.header.frame_id != expected_frame:
-        return 'frame'
-    if timeout_s > 0.0 and (now_ns - stamp_to_ns(msg.header.stamp)) * 1e-9 > timeout_s:
-        return 'stale'
-    return ''
 
 
 class DrmpcController(DobNode):
@@ -159,11 +145,11 @@ class DrmpcController(DobNode):
         self.tick_count += 1
         timeout = self.p['odom_timeout_s']
         odom = self.odom_with_estimate() if self.node_observer else self.odom
-        why = _odom_problem(odom, self.p['expected_frame'], now_ns, timeout)
+        why = odom_problem(odom, self.p['expected_frame'], now_ns, timeout)
         if why == 'missing' and self.node_observer and self.odom is not None:
             why = 'observer_missing'
         if not why:
-            why = _odom_problem(self.leader, self.p['expected_frame'], now_ns, timeout)
+            why = odom_problem(self.leader, self.p['expected_frame'], now_ns, timeout)
             why = f'leader_{why}' if why else ''
         if why:
             self.reject(why, now_ns)

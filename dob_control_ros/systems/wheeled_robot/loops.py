@@ -8,11 +8,13 @@ estimate, the interval, the input) is written here once.
 Units: stamps in integer nanoseconds of the plant's clock, xi = (x [m], y [m], yaw [rad]) of the head point,
 u = (v [m/s], w [rad/s]), d_hat in m/s (the velocity disturbance d_v of seed 000, eq. (1)).
 """
+import math
 from dataclasses import dataclass
 from typing import Optional, Tuple
 
 import numpy as np
 
+from dob_control_ros.evaluation.metrics import stamp_ns
 from dob_control_ros.models.unicycle import yaw_from_quaternion
 from dob_control_ros.observers.wmr_dob import make_wmr_observer
 
@@ -23,6 +25,21 @@ def odom_to_xi(msg):
     q = msg.pose.pose.orientation
     return np.array([float(p.x), float(p.y),
                      yaw_from_quaternion(float(q.x), float(q.y), float(q.z), float(q.w))])
+
+
+def odom_problem(msg, expected_frame, now_ns, timeout_s):
+    """Why an odometry message cannot be used ('missing', 'nan', 'frame', 'stale': older than timeout_s by
+    now_ns, 0 = off), or '' if it can. The controller node and the observer node both check with it."""
+    if msg is None:
+        return 'missing'
+    p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+    if not all(math.isfinite(x) for x in (p.x, p.y, q.x, q.y, q.z, q.w, t.linear.x, t.angular.z)):
+        return 'nan'
+    if msg.header.frame_id != expected_frame:
+        return 'frame'
+    if timeout_s > 0.0 and (now_ns - stamp_ns(msg)) * 1e-9 > timeout_s:
+        return 'stale'
+    return ''
 
 
 @dataclass(frozen=True)

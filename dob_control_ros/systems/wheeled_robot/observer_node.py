@@ -9,8 +9,6 @@ uses the estimate of the sample it controls from. Glue only: the step is loops.W
 A NaN, wrong-frame or out-of-order sample is not stepped (logged, counted); the next good sample restarts the
 observer from its last estimate, as does a gap longer than restart_gap_s.
 """
-import math
-
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
@@ -19,7 +17,7 @@ from dob_control_ros.nodes.common import (DobNode, LoopStats, ParameterError, de
                                           monotonic_s, reliable_qos, run_node, stamp_to_ns)
 from dob_control_ros.systems.wheeled_robot.interface import (OBSERVER_ESTIMATE, OBSERVER_STATUS,
                                                              OBSERVER_STATUS_NAME, ROBOT_ODOM)
-from dob_control_ros.systems.wheeled_robot.loops import ObserverSample, WmrObserverLoop, odom_to_xi
+from dob_control_ros.systems.wheeled_robot.loops import ObserverSample, WmrObserverLoop, odom_problem, odom_to_xi
 from dob_control_ros.systems.wheeled_robot.schema import OBSERVER_PARAMS
 
 
@@ -49,14 +47,10 @@ class WmrObserverNode(DobNode):
         self.create_subscription(Odometry, ROBOT_ODOM, self.on_odom, reliable_qos(100))
 
     def _problem(self, msg, stamp):
-        p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
-        if not all(math.isfinite(x) for x in (p.x, p.y, q.x, q.y, q.z, q.w, t.linear.x, t.angular.z)):
-            return 'nan'
-        if msg.header.frame_id != self.p['expected_frame']:
-            return 'frame'
-        if self.prev_stamp is not None and stamp <= self.prev_stamp:
+        why = odom_problem(msg, self.p['expected_frame'], 0, 0.0)      # no staleness: each sample is stepped
+        if not why and self.prev_stamp is not None and stamp <= self.prev_stamp:
             return 'order'
-        return ''
+        return why
 
     def on_odom(self, msg):
         start = monotonic_s()
