@@ -57,7 +57,7 @@ def test_recorded_estimates_match_an_independent_implementation(wmr_runs, name):
     gradient); a sign slip in an observer gives differences of order 0.1."""
     run_dir = wmr_runs[name]['run_dir']
     ours, recorded = replay_wmr_with_reference(read_run(run_dir), load_params(run_dir))
-    assert len(ours) > 0.8 * DURATION_S / 0.05
+    assert len(ours) >= 0.5 * DURATION_S / 0.05     # at least the metrics window (start-up varies with load)
     assert np.ptp(recorded) > 0.1
     assert np.max(np.abs(ours - recorded)) <= 1e-8
 
@@ -140,10 +140,15 @@ def test_observer_node_mode_controls_with_the_observer_nodes_estimates(wmr_runs)
     run = wmr_runs['wmr_dob2_harmonic_n80_observer_node']
     msgs, params = read_run(run['run_dir']), load_params(run['run_dir'])
     events = [st.get('observer_event') for _, st in status_dicts(msgs[wi.MPC_STATUS])]
-    assert set(events) <= {'node', 'none'} and events.count('node') > 0.8 * DURATION_S / 0.05
+    # Start-up (the controller ticks before the plant and the observer publish) took 3.4-6.4 s of a run in
+    # local runs and more on CI, so count from the first estimate used: from there on every tick used one
+    # (the scenario's max_input_rejections: 0 says the same), over at least the metrics window (second half).
+    assert set(events) <= {'node', 'none'} and 'node' in events
+    after = events[events.index('node'):]
+    assert after.count('none') == 0 and len(after) >= 0.5 * DURATION_S / 0.05
     rep = replay_messages(msgs, params)
     assert rep['max_abs_diff_used'] == 0.0 and rep['max_abs_diff'] == 0.0
-    assert len(rep['replayed']) >= events.count('node') - 1      # one step per odometry sample
+    assert len(rep['replayed']) >= len(after) - 1      # one step per odometry sample
 
 
 def _replay_cli(*args):
