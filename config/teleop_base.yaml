@@ -34,6 +34,10 @@ scenario_runner:
       max_plant_command_rejections_slave: 0
       max_plant_wrench_timeouts_master: 0      # ... and the operator's wrench
       max_plant_wrench_timeouts_slave: 0
+      # each controller re-run on the bag through its loop object (teleop_replay.py): command, estimate and channel
+      # as recorded (measured 0.0: deterministic, the same code on the same numbers)
+      max_controller_replay_max_abs_diff_master: 1.0e-9
+      max_controller_replay_max_abs_diff_slave: 1.0e-9
     timing_checks:                          # wall clock: reported, not part of the verdict (evaluation/checks.py)
       min_control_rate_hz_master: 100.0     # 250 Hz of simulated time; in lockstep this VM steps at 110-120 Hz
       min_control_rate_hz_slave: 100.0

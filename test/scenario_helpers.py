@@ -9,10 +9,12 @@ from ros_harness import unique_domain_id
 from dob_control_ros.runner import compare_reports, run_scenario
 
 
-def run_all(names, out, plots=(), **kw):
-    """Run each scenario once; figures only for the runs named in ``plots`` (drawing them costs ~2 s a run)."""
+def run_all(names, out, plots=(), job_kw=None, **kw):
+    """Run each scenario once; figures only for the runs named in ``plots`` (drawing them costs ~2 s a run).
+    job_kw: {name: run_scenario keywords of that run only}. One run at a time: two lockstep runs side by side on
+    the 2 cores stall their plants past the answer waits (cmd_timeout_s; measured with the teleoperation)."""
     return {name: run_scenario(name, bags_dir=out, plots=name in plots, domain_id=unique_domain_id(), quiet=True,
-                               **kw)
+                               **{**kw, **(job_kw or {}).get(name, {})})
             for name in names}
 
 
@@ -27,6 +29,18 @@ def assert_passed(name, rep):
     assert all(code == 0 for code in rep['exit_codes'].values()), (name, rep['exit_codes'])
     m = rep['metrics']
     assert m['node_failures'] == 0 and m['dropped_messages'] == 0, name
+    assert_metrics_declared(name, rep)
+
+
+def assert_metrics_declared(name, rep):
+    """Every metric the run produced is one its scenario kind declares (ScenarioKind.metrics), so the check
+    names validated before launch are exactly those a run can score."""
+    from dob_control_ros import systems
+    from dob_control_ros.bag.run import load_params
+    from dob_control_ros.evaluation.checks import undeclared_metrics
+    from dob_control_ros.evaluation.params import system_of
+    kind = systems.scenario_kind(system_of(load_params(rep['run_dir'])))[1]
+    assert not undeclared_metrics(kind, rep['metrics']), (name, undeclared_metrics(kind, rep['metrics']))
 
 
 def assert_comparisons_pass(reports, expected):

@@ -17,7 +17,8 @@ SIM_S = {'arm_free_cnric': 6.0, 'arm_obstacle_nric': 8.0, 'arm_obstacle_cnric': 
 @pytest.fixture(scope='module')
 def runs(tmp_path_factory):
     out = tmp_path_factory.mktemp('arm')
-    return {name: run_all([name], out, plots=('arm_obstacle_cnric',), sim_duration=s)[name] for name, s in SIM_S.items()}
+    return run_all(list(SIM_S), out, plots=('arm_obstacle_cnric',),
+                   job_kw={name: {'sim_duration': s} for name, s in SIM_S.items()})
 
 
 @pytest.mark.parametrize('name', sorted(SIM_S))

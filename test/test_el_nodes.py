@@ -26,6 +26,7 @@ from dob_control_ros.nodes.common import READY_MARK, ns_to_stamp, stamp_to_ns
 CTC = 'dob_control_ros.systems.euler_lagrange.ctc_controller'
 PLANT = 'sim_nodes.el_plant'
 TELEOP = 'dob_control_ros.systems.euler_lagrange.teleop_controller'
+TELEOP_OBSERVER = 'dob_control_ros.systems.euler_lagrange.teleop_observer_node'
 BASE = ROOT / 'config' / 'el_phantom_base.yaml'
 PREFIX = '/phantom'
 JS = iface.topic(PREFIX, iface.JOINT_STATES)
@@ -373,11 +374,15 @@ def test_plant_brakes_rejects_bad_commands_and_times_out(tmp_path):
     (PLANT, {'initial_position': [0.1, 0.2, 0.3]}, ["'initial_position'", '3 values']),
     (TELEOP, {'model.type': 'phantom_omni'}, ["'model.type'", 'two_link']),
     (TELEOP, {'model.type': 'two_link', 'gains.k_v': [0.0]}, ["'gains.k_v'"]),
+    (TELEOP, {'model.type': 'two_link', 'observer.mode': 'node', 'trigger': 'timer'}, ["'observer.mode'", 'trigger: state']),
+    (TELEOP_OBSERVER, {'model.type': 'two_link', 'trigger': 'timer'}, ["'trigger'", 'state']),
+    (TELEOP_OBSERVER, {'model.type': 'two_link', 'trigger': 'state', 'observer.enabled': False}, ["'observer.enabled'"]),
 ], ids=['alpha<0', 'X_not_pd', 'X_size', 'kp0', 'urdf_missing', 'ref_offsets3', 'ref_freq3', 'static<0',
-        'q0_size', 'teleop_phantom', 'teleop_kv0'])
+        'q0_size', 'teleop_phantom', 'teleop_kv0', 'teleop_node_timer', 'teleop_observer_timer',
+        'teleop_observer_disabled'])
 def test_bad_parameters_exit_2_naming_the_parameter(module, params, names):
     argv = [sys.executable, '-m', module, '--ros-args']
-    defaults = {'topic_prefix': PREFIX} if module != TELEOP else {}
+    defaults = {'topic_prefix': PREFIX} if module not in (TELEOP, TELEOP_OBSERVER) else {}
     for k, v in {**defaults, **params}.items():
         argv += ['-p', f'{k}:={ros_arg_value(v)}']
     r = subprocess.run(argv, capture_output=True, text=True, env=node_env(unique_domain_id()), cwd=str(ROOT),

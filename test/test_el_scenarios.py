@@ -21,6 +21,7 @@ PHANTOM = ('el_phantom_nodob', 'el_phantom_ldob', 'el_phantom_velocity_ldob', 'e
 PHANTOM_SIM_S = 6.0
 TELEOP = ('teleop_nodob', 'teleop_ndob')
 TELEOP_SIM_S = 30.0
+TELEOP_NODE_SIM_S = 6.0
 
 
 @pytest.fixture(scope='module')
@@ -30,7 +31,10 @@ def phantom_runs(tmp_path_factory):
 
 @pytest.fixture(scope='module')
 def teleop_runs(tmp_path_factory):
-    return run_all(TELEOP, tmp_path_factory.mktemp('teleop'), plots=('teleop_ndob',), sim_duration=TELEOP_SIM_S)
+    # The node-mode run is compared with the first 6 s of teleop_ndob: too short for its checks (the settled
+    # window starts at 8 s; the suite runs it 30 s), long enough for 1500 commands per side.
+    return run_all(TELEOP + ('teleop_ndob_observer_node',), tmp_path_factory.mktemp('teleop'), plots=('teleop_ndob',),
+                   sim_duration=TELEOP_SIM_S, job_kw={'teleop_ndob_observer_node': {'sim_duration': TELEOP_NODE_SIM_S}})
 
 
 @pytest.mark.parametrize('name', PHANTOM)
@@ -63,7 +67,8 @@ def test_teleop_run_passes_its_checks(teleop_runs, name):
 
 def test_teleop_ndob_removes_the_offset(teleop_runs):
     # issue: >= 10x smaller RMS master-slave position error with the NDOBs, after the first 2 s and settled
-    assert_comparisons_pass(teleop_runs, {'teleop_ndob': 2})
+    # (the node-mode run is 12 s: the 30 s comparisons are the embedded run's)
+    assert_comparisons_pass({k: teleop_runs[k] for k in TELEOP}, {'teleop_ndob': 2})
     for png in ('positions.png', 'forces.png', 'disturbance_slave.png', 'disturbance_master.png'):
         assert (Path(teleop_runs['teleop_ndob']['run_dir']) / 'plots' / png).stat().st_size > 5000
 
@@ -97,3 +102,53 @@ def test_phantom_ndob_as_its_own_node_gives_the_embedded_physics(phantom_runs):
     for key in ('estimation_rms_joint1', 'estimation_rms_joint3'):
         assert abs(node[key] - emb[key]) <= 0.1 * emb[key], key
     assert node['observer_replay_max_abs_diff'] == 0.0
+
+
+def _commands(run_dir, topic):
+    from dob_control_ros.bag.reader import read_bag
+    from dob_control_ros.evaluation.metrics import stamp_ns
+    return {stamp_ns(m): np.array(m.effort) for _, m in read_bag(run_dir, [topic])[topic]}
+
+
+def test_teleop_ndobs_as_their_own_nodes_give_the_embedded_commands(teleop_runs):
+    """Lockstep: with each NDOB as its own node (teleop_observer) each controller steps a sample once its
+    observer's estimate of it is in, so both sides' commands are the embedded run's bit for bit over the 6 s
+    they share (measured: 0.0 over 1501 commands per side), and the observer nodes and the controllers re-run on
+    the bag exactly. Its checks are those of teleop_ndob (the suite runs it 30 s: README)."""
+    rep = teleop_runs['teleop_ndob_observer_node']
+    assert all(code == 0 for code in rep['exit_codes'].values()), rep['exit_codes']
+    m = rep['metrics']
+    assert m['node_failures'] == 0 and m['dropped_messages'] == 0 and m['sim_duration_reached'] == 1
+    assert m['input_rejections_master'] == 0 and m['input_rejections_slave'] == 0
+    for side in ('master', 'slave'):
+        assert m[f'observer_replay_max_abs_diff_{side}'] == 0.0 and m[f'controller_replay_max_abs_diff_{side}'] == 0.0
+        topic = f'/{side}/joint_commands'
+        emb, node = _commands(teleop_runs['teleop_ndob']['run_dir'], topic), _commands(rep['run_dir'], topic)
+        common = sorted(set(emb) & set(node))
+        assert len(common) >= 0.99 * TELEOP_NODE_SIM_S / 0.004
+        assert max(float(np.max(np.abs(emb[s] - node[s]))) for s in common) == 0.0
+
+
+def test_replay_reproduces_the_teleop_sides_and_scores_other_ndob_gains(teleop_runs):
+    """python -m dob_control_ros.replay re-runs each teleoperation node through its loop object: exactly (0.0) on
+    command, estimate and channel (every teleop run's checks assert it for both controllers, and for the observer
+    nodes where they ran; here the command line on the observer node). A 5x lower NDOB gain (L = 10 instead of
+    the seed's 50) scores worse against the lumped disturbance, a 4x higher one better: measured on the 30 s run
+    (master) 0.406 / 0.0306 against 0.136 N m recorded (3.0x worse, 4.4x better; slave alike); asserted 2x
+    each way."""
+    import subprocess
+    import sys
+    from dob_control_ros.replay import with_overrides
+    from dob_control_ros.systems.euler_lagrange.teleop_replay import replay_master_controller
+    p = subprocess.run([sys.executable, '-m', 'dob_control_ros.replay', teleop_runs['teleop_ndob_observer_node']['run_dir'], '--node',
+                        'slave_observer'], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0 and 'max |recorded - re-run| = 0 ' in p.stdout, p.stdout + p.stderr
+    run_dir = teleop_runs['teleop_ndob']['run_dir']
+    msgs, params = read_run(run_dir), load_params(run_dir)
+    slow, fast = (replay_master_controller(run_dir, with_overrides(params, 'master_controller', {'observer.gain': [g]}),
+                                           msgs, True) for g in (10.0, 200.0))
+    print('master NDOB estimation RMS: recorded', slow['estimation_rms_recorded'], 'L = 10',
+          slow['estimation_rms_rerun'], 'L = 200', fast['estimation_rms_rerun'])
+    assert slow['estimation_rms_recorded'] == fast['estimation_rms_recorded']
+    assert slow['estimation_rms_rerun'] > 2.0 * slow['estimation_rms_recorded']
+    assert fast['estimation_rms_rerun'] < 0.5 * fast['estimation_rms_recorded']

@@ -72,7 +72,27 @@ def test_misspelled_check_setting_is_refused_and_thresholds_pass_through(tmp_pat
     msg = refused(path)
     assert "checks.window_start_ss: not a max_/min_ threshold nor a setting of scenario kind 'wmr'" in msg
     assert "did you mean 'window_start_s'" in msg
-    load_scenario(str(scenario(tmp_path, {'scenario_runner': {'checks': {'max_anything': 1.0}}}, 'ok')))
+
+
+@pytest.mark.parametrize('section, key, nearest', [
+    ('checks', 'max_tracking_rms_n', 'max_tracking_rms_m'),
+    ('checks', 'min_input_set_maxx', 'min_input_set_max'),
+    ('timing_checks', 'max_solve_time_p99', 'max_solve_time_p99_s'),
+    ('checks', 'max_fallbacks_stop', 'max_fallbacks'),
+])
+def test_a_check_on_a_metric_the_kind_does_not_compute_is_refused_naming_the_nearest(tmp_path, section, key, nearest):
+    """Every kind declares its metric names (ScenarioKind.metrics; the scenario tests assert each run's metrics
+    are declared), so a misspelled threshold no longer fails only after the run, on a metric that is missing."""
+    msg = refused(scenario(tmp_path, {'scenario_runner': {section: {key: 1.0}}}))
+    assert f"{section}.{key}: scenario kind 'wmr' has no metric '{key[4:]}'" in msg and f"did you mean '{nearest}'" in msg
+    load_scenario(str(scenario(tmp_path, {'scenario_runner': {'checks': {'max_fallbacks.stop': 0,
+                                                                         'max_message_count_cmd_vel': 1e6}}}, 'ok')))
+
+
+def test_every_kind_declares_its_metrics():
+    for system in (s for s in systems.all_systems() if s.name != 'toy_first_order'):   # (the fixture: optional)
+        for kind in system.kinds:
+            assert kind.metrics, (system.name, kind.name)
 
 
 def test_value_out_of_its_declared_range_is_refused(tmp_path):

@@ -57,6 +57,26 @@ def checks_config(params, section='checks'):
     return flatten_dotted(raw) if isinstance(raw, dict) else {}
 
 
+# What the runner adds to every run's metrics (runner/launch.py: runner_metrics.json).
+RUNNER_METRICS = ('dropped_messages', 'node_failures', 'recorder_exit_code', 'sim_duration_reached')
+
+
+def declared_metrics(kind):
+    """The metric names (fnmatch patterns) a scenario kind declares, with the runner's; None: undeclared."""
+    if not kind.metrics:
+        return None
+    return tuple(systems.resolve(kind.metrics)) + RUNNER_METRICS + ('message_counts', 'message_count_*')
+
+
+def undeclared_metrics(kind, names):
+    """The names among `names` that no pattern the kind declares matches."""
+    import fnmatch
+    declared = declared_metrics(kind)
+    if declared is None:
+        return []
+    return [n for n in names if not any(fnmatch.fnmatchcase(n, p) for p in declared)]
+
+
 def merge_runner_metrics(run_dir, metrics):
     """Merge <run_dir>/runner_metrics.json (e.g. dropped_messages, node_failures: facts the bag
     cannot hold) into ``metrics``; bag-derived metrics win on a name clash."""

@@ -72,6 +72,15 @@ def message_counts(msgs):
     return {t: len(v) for t, v in msgs.items()}
 
 
+LOOP_TIMING_KEYS = ('rate_hz', 'period_p50_s', 'period_p99_s', 'period_max_s', 'period_mean_s', 'period_std_s',
+                    'jitter_p99_s', 'late_fraction', 'late_one_period_fraction', 'on_time_fraction', 'ticks')
+
+
+def loop_timing_names(prefix):
+    """The metric names loop_timing(.., prefix) gives."""
+    return tuple(f'{prefix}_{k}' for k in LOOP_TIMING_KEYS)
+
+
 def loop_timing(times, period, prefix):
     """Rate and period statistics of a fixed-rate loop from its tick times, keys '<prefix>_...'. Times are
     seconds (floats) or integer nanoseconds (header stamps: differenced as integers, so that epoch-sized
@@ -83,9 +92,7 @@ def loop_timing(times, period, prefix):
     t = np.asarray(times)
     integer_ns = np.issubdtype(t.dtype, np.integer)
     t = np.sort(t.astype(np.int64 if integer_ns else float))
-    keys = ('rate_hz', 'period_p50_s', 'period_p99_s', 'period_max_s', 'period_mean_s', 'period_std_s',
-            'jitter_p99_s', 'late_fraction', 'late_one_period_fraction', 'on_time_fraction')
-    out = {f'{prefix}_{k}': None for k in keys}
+    out = {f'{prefix}_{k}': None for k in LOOP_TIMING_KEYS[:-1]}
     out[f'{prefix}_ticks'] = int(t.size)
     if t.size < 2:
         return out

@@ -56,8 +56,14 @@ def _kind(runner, where):
 
 
 def _check_names(section, checks, kind, where):
+    from dob_control_ros.evaluation.checks import declared_metrics, undeclared_metrics
     for key in (checks or {}):
         if str(key).startswith(('max_', 'min_')):
+            metric = str(key)[4:]
+            if undeclared_metrics(kind, [metric]):
+                names = [n for n in declared_metrics(kind) if '*' not in n]
+                raise ScenarioError(f"{where}: {RUNNER_SECTION}.{section}.{key}: scenario kind '{kind.name}' has no "
+                                    f"metric '{metric}'{nearest(key, [str(key)[:4] + n for n in names])}")
             continue
         if key not in kind.settings:
             raise ScenarioError(f"{where}: {RUNNER_SECTION}.{section}.{key}: not a max_/min_ threshold nor a setting "

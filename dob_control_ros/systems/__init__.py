@@ -31,13 +31,17 @@ class ScenarioKind:
     plots:   'module:function', (out_dir, series) -> [png paths], or None.
     summary: the runner's one-line summary after a run: (label, metric, scale) triples.
     record_topics: 'module:attribute' of the topic -> type map recorded when a scenario lists no topics.
-    settings: the keys of scenario_runner.checks that are settings of compute, not max_/min_ thresholds."""
+    settings: the keys of scenario_runner.checks that are settings of compute, not max_/min_ thresholds.
+    metrics: 'module:attribute' of the metric names compute gives (fnmatch patterns allowed, e.g.
+             'message_count_*'): a max_/min_ check on any other name is refused before launch, naming the
+             nearest; the scenario tests assert that every metric a run produces is declared. None: not checked."""
     name: str
     compute: str
     plots: Optional[str] = None
     summary: Tuple[Tuple[str, str, float], ...] = ()
     record_topics: Optional[str] = None
     settings: Tuple[str, ...] = ()
+    metrics: Optional[str] = None
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ SYSTEM = System(
     description='6-DOF URDF arm, C-NRIC with the e_nr-bound and torque-limit QPs',
     kinds=(ScenarioKind(
         name='arm_cnric', compute=f'{_HERE}.checks:compute_arm', plots=f'{_HERE}.plots:make_arm_plots',
+        metrics=f'{_HERE}.checks:METRICS',
         summary=(('peak contact force [N]', 'contact_force_peak_n', 1.0), ('peak |tau_a| [N m]', 'tau_a_peak', 1.0),
                  ('max |e_nr| [rad]', 'e_nr_max_abs', 1.0),
                  ('worst RMS q_r - q_d [rad]', 'tracking_rms_worst_joint', 1.0),

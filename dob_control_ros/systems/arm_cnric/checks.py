@@ -20,7 +20,8 @@ import math
 
 import numpy as np
 
-from dob_control_ros.evaluation.metrics import finite_or_none as _f, loop_timing, message_counts, stamp_ns
+from dob_control_ros.evaluation.metrics import (finite_or_none as _f, loop_timing, loop_timing_names, message_counts,
+                                                stamp_ns)
 from dob_control_ros.evaluation.params import flat_params
 from dob_control_ros.evaluation.report import fmt_sig as _e, runs_of_kind, verdict_cell
 from dob_control_ros.systems.arm_cnric.loops import CnricLoop
@@ -30,6 +31,21 @@ from dob_control_ros.systems.euler_lagrange.checks import applied_vs_commanded, 
 from dob_control_ros.systems.euler_lagrange.schema import PLANT_PARAMS, make_model, per_joint, reference_from_params
 
 QP_ACTIVE_TOL = 1e-6          # N m
+
+# Every metric compute_arm() gives (ScenarioKind.metrics: a check on another name is refused before launch);
+# the per-joint ones end in the URDF's joint name (any name: a pattern).
+METRICS = loop_timing_names('control') + loop_timing_names('plant') + loop_timing_names('plant_received') + (
+    'duration_s', 'window_start_s', 'samples_in_window', 'mode', 'contact', 'ticks_scored',
+    'ticks_without_state_in_bag', 'state_source', 'telemetry_state_mismatch', 'tracking_rms_*', 'tracking_max_*',
+    'e_nr_max_abs', 'e_nr_max_abs_*', 'tau_a_peak', 'tau_a_peak_*', 'tau_c_peak', 'e_nr_bound_excess_max',
+    'gtmu_max_abs', 'qp_active_fraction', 'qp_active_fraction_window', 'tau_a_bound_excess_max',
+    'tau_a_bound_excess_ratio_max', 'phi_bound_excess_max', 'lambda_min', 'lambda_max', 'qp_fallbacks',
+    'solve_time_p50_s', 'solve_time_p99_s', 'solve_time_max_s', 'input_rejections',
+    'input_rejections_before_first_state', 'contact_force_peak_n', 'contact_time_s', 'contact_first_s',
+    'contact_break_force_n', 'contact_broken', 'plant_sim_time_lag_s', 'sim_time_s', 'wall_time_s',
+    'sim_to_wall_ratio', 'replay_max_abs_diff', 'replay_error', 'replay_compared', 'replay_missing_states',
+    'applied_compared', 'applied_delay_zero_fraction', 'applied_delay_one_fraction', 'applied_unmatched_fraction',
+    'plant_command_rejections', 'plant_lockstep_waits', 'plant_wrench_timeouts')
 
 
 def telemetry(msgs, prefix):

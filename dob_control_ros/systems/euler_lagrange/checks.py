@@ -20,13 +20,32 @@ them (a plant with clock: sim stamps in simulated time).
 """
 import numpy as np
 
-from dob_control_ros.evaluation.metrics import finite_or_none as _f, loop_timing, message_counts, stamp_ns
+from dob_control_ros.evaluation.metrics import (finite_or_none as _f, loop_timing, loop_timing_names, message_counts,
+                                                stamp_ns)
 from dob_control_ros.evaluation.params import flat_params
 from dob_control_ros.evaluation.report import fmt_sig as _e, report_kind, runs_of_kind, verdict_cell
 from dob_control_ros.systems.euler_lagrange import interface as iface
 from dob_control_ros.systems.euler_lagrange.loops import ElObserverLoop, JointSample
 from dob_control_ros.systems.euler_lagrange.schema import (CTC_PARAMS, PLANT_PARAMS, TELEOP_PARAMS, make_model,
                                                            observer_from_params, reference_from_params)
+
+# Every metric the computes give (ScenarioKind.metrics: a check on another name is refused before launch);
+# joint<i>: the observed joints by number (the PHANToM's 1 and 3, a URDF arm's 1..n).
+CTC_METRICS = loop_timing_names('control') + loop_timing_names('plant') + loop_timing_names('plant_received') + (
+    'duration_s', 'window_start_s', 'samples_in_window', 'observer', 'tracking_rms_joint*', 'tracking_max_joint*',
+    'estimation_rms_joint*', 'disturbance_rms_joint*', 'input_rejections', 'state_age_p50_s', 'state_age_p99_s',
+    'plant_sim_time_lag_s', 'applied_compared', 'applied_delay_zero_fraction', 'applied_delay_one_fraction',
+    'applied_unmatched_fraction', 'observer_replay_max_abs_diff', 'observer_replay_compared',
+    'observer_replay_missing_states', 'observer_replay_error', 'plant_command_rejections', 'plant_lockstep_waits',
+    'plant_wrench_timeouts')
+TELEOP_METRICS = tuple(f'{name}_{side}' for side in ('master', 'slave') for name in (
+    *loop_timing_names('control'), *loop_timing_names('plant'),
+    'disturbance_rms', 'estimation_error_rms', 'estimation_error_max', 'input_rejections', 'plant_command_rejections',
+    'plant_lockstep_waits', 'plant_wrench_timeouts', 'controller_replay_max_abs_diff', 'observer_replay_max_abs_diff',
+    'controller_replay_error', 'observer_replay_error')) + (
+    'duration_s', 'window_start_s', 'settled_start_s', 'window_end_s', 'observer', 'position_error_final',
+    'position_error_rms', 'position_error_rms_x1', 'position_error_rms_x2', 'position_error_rms_settled',
+    'position_error_rms_settled_x1', 'position_error_rms_settled_x2', 'force_error_rms', 'operator_stale_updates')
 
 
 # --------------------------------------------------------------------------- helpers
@@ -374,6 +393,7 @@ def compute_teleop(run_dir, params, msgs, cfg):
         # come up, are not counted; they are in the bag).
         vals = [np.isfinite(m.wrench.force.x) for _, m in ests if w0 <= (stamp_ns(m) - t0) * 1e-9 <= t_end]
         metrics[f'input_rejections_{side}'] = int(sum(1 for v in vals if not v))
+    metrics.update(teleop_replay_metrics(params, msgs, cfg))
     counts = message_counts(msgs)
     metrics['message_counts'] = counts
     for topic_name, c in counts.items():
@@ -382,6 +402,28 @@ def compute_teleop(run_dir, params, msgs, cfg):
         iface.topic(pm['topic_prefix'], iface.JOINT_COMMANDS), [])])) * 1e-9
     series['period'] = cm['control_period']
     return metrics, series
+
+
+def teleop_replay_metrics(params, msgs, cfg):
+    """Each side's controller (and observer node, where it ran) re-run on the bag through its loop object
+    (teleop_replay.py): controller_replay_max_abs_diff_<side> over command, estimate and channel, and
+    observer_replay_max_abs_diff_<side> of the observer node (None where there is none)."""
+    from dob_control_ros.systems.euler_lagrange.teleop_replay import TeleopReplayError, rerun_side
+    ran = (params.get('scenario_runner') or {}).get('ros__parameters', {}).get('nodes') or []
+    out = {}
+    for side in ('master', 'slave'):
+        ctrl = cfg.get(f'{side}_controller', f'{side}_controller')
+        for key, node, controller in (('controller', ctrl, None), ('observer', f'{side}_observer', ctrl)):
+            out[f'{key}_replay_max_abs_diff_{side}'] = None
+            if node not in ran:
+                continue
+            try:
+                worst = rerun_side(params, msgs, node, controller)[4]
+            except TeleopReplayError as exc:
+                out[f'{key}_replay_error_{side}'] = str(exc)
+                continue
+            out[f'{key}_replay_max_abs_diff_{side}'] = max(worst.values())
+    return out
 
 
 # --------------------------------------------------------------------------- suite tables

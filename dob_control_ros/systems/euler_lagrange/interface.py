@@ -47,6 +47,8 @@ Controller outputs:
                                                      carry their stamps. Plot it after nric_rows(), not directly
     P/controller/estimate   geometry_msgs/WrenchStamped  teleoperation: the Cartesian NDOB estimate f_d_hat;
                                                      stamp = the state sample it refers to
+    P/observer/force_estimate  geometry_msgs/WrenchStamped  teleoperation, observer.mode node: the teleop_observer
+                                                     node's NDOB estimate f_d_hat of the state sample it stamps
     P/channel               trajectory_msgs/MultiDOFJointTrajectory  teleoperation: the side's end-effector x, x',
                                                      x'' sent to the other side (channels C1, C4)
     /operator/hand_target   geometry_msgs/PointStamped   operator node: where the hand wants the master tip
@@ -65,6 +67,7 @@ NRIC_STATE = 'controller/nric'
 CONTACT_WRENCH = 'contact_wrench'
 ESTIMATE = 'controller/estimate'
 OBSERVER_ESTIMATE = 'observer/estimate'      # el_observer: JointState, effort = tau_hat, stamp = the state's
+FORCE_ESTIMATE = 'observer/force_estimate'   # teleop_observer: WrenchStamped, Cartesian f_d_hat, stamp = the state's
 HAND_TARGET = '/operator/hand_target'
 DIAGNOSTICS = '/diagnostics'
 
@@ -80,6 +83,7 @@ TYPES = {
     NRIC_STATE: 'std_msgs/msg/Float64MultiArray',
     CONTACT_WRENCH: 'geometry_msgs/msg/WrenchStamped',
     OBSERVER_ESTIMATE: 'sensor_msgs/msg/JointState',
+    FORCE_ESTIMATE: 'geometry_msgs/msg/WrenchStamped',
 }
 
 

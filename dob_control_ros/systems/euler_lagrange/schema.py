@@ -10,6 +10,7 @@ import numpy as np
 
 from dob_control_ros.models.el import PHANTOM_ALPHA, PhantomOmniModel, TwoLinkPlanarArm
 from dob_control_ros.controllers.ctc import GAIN_SPACES
+from dob_control_ros.controllers.teleop import FourChannelSide
 from dob_control_ros.observers.el_dob import OBSERVER_TYPES, make_el_observer
 from dob_control_ros.params import Param, ParameterError
 
@@ -182,6 +183,9 @@ TELEOP_PARAMS = model_params('model.', 'nominal model') + [
     Param('gains.c_sf', [1.0], 'C_sf force reflection gain per axis (seed: I)', '1/kg', 1e-9, 1e9),
     Param('gains.gamma', 1.0, 'gamma of the NDOB coupling term (seed: 1)', '1/s', 1e-9, 1e9),
     Param('observer.enabled', True, 'NDOB (69)/(70) on; off = the conventional 4-channel law'),
+    Param('observer.mode', 'embedded', "'embedded': the NDOB runs in this node; 'node': the teleop_observer node "
+          "(same parameters) estimates at each own state sample and this node steps a sample once its estimate is "
+          "in (trigger: state only)", choices=('embedded', 'node')),
     Param('observer.gain', [50.0], 'L_m or L_s per axis (seed: 50 I)', '1/s', 1e-9, 1e9),
     Param('observer.bound', [math.inf], 'estimate clamp per axis (reported when active)', 'N', 1e-12, math.inf),
     Param('signal_filter_hz', 2.0, 'low-pass on the other side\'s acceleration and on f_h, f_e in the control '
@@ -379,3 +383,27 @@ def nu2_bound(p, model, ref, samples=400):
     period = 2 * math.pi / float(np.min(w)) if w.size else 1.0
     return max(float(np.max(np.linalg.eigvalsh(model.mass_matrix(ref(t)[0]))))
                for t in np.linspace(0.0, period, samples))
+
+
+def teleop_side_from_params(p, model):
+    """The 4-channel side (controllers/teleop.py) of a TELEOP_PARAMS set; ParameterError on bad gains."""
+    n = model.dof
+    try:
+        return FourChannelSide(
+            model, p['role'], per_joint(p, 'gains.k_v', n, positive=True), per_joint(p, 'gains.k_p', n, positive=True),
+            per_joint(p, 'gains.c_mf', n, positive=True), per_joint(p, 'gains.c_sf', n, positive=True),
+            per_joint(p, 'observer.gain', n, positive=True), p['gains.gamma'], p['observer.enabled'],
+            p['signal_filter_hz'], p['use_acceleration_channel'],
+            per_joint(p, 'force_limit', n, math.inf, positive=True, allow_inf=True),
+            per_joint(p, 'torque_limit', n, math.inf, positive=True, allow_inf=True),
+            per_joint(p, 'observer.bound', n, math.inf, positive=True, allow_inf=True))
+    except ValueError as exc:
+        raise ParameterError(f"parameter 'gains.*' / 'observer.*': {exc}") from None
+
+
+def teleop_model(p):
+    """The side's nominal model; ParameterError unless it is the planar two-link arm."""
+    if p['model.type'] != 'two_link':
+        raise ParameterError("parameter 'model.type' must be 'two_link': the 4-channel law needs a square "
+                             'task-space Jacobian (planar 2-joint arm, seed 003 Fig. 13)')
+    return make_model(p)

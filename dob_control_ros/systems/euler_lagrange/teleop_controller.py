@@ -18,7 +18,6 @@ reports (diagnostics ERROR) when no step could run for state_timeout_s; the plan
 torque when an answer does not come.
 """
 import copy
-import math
 
 import numpy as np
 from geometry_msgs.msg import Transform, Twist, WrenchStamped
@@ -26,27 +25,12 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from dob_control_ros.systems.euler_lagrange import interface as iface
-from dob_control_ros.controllers.ctc import damping_torque
-from dob_control_ros.controllers.teleop import FourChannelSide
-from dob_control_ros.systems.euler_lagrange.schema import TELEOP_PARAMS, make_model, per_joint
-from dob_control_ros.nodes.common import (latest_only_qos, DobNode, LoopStats, ParameterError, declare_parameters, latched_depth,
-                                          monotonic_s, ns_to_stamp, observer_controller_health, reliable_qos, run_node,
-                                          stamp_to_ns)
-
-
-def teleop_side_from_params(p, model):
-    n = model.dof
-    try:
-        return FourChannelSide(
-            model, p['role'], per_joint(p, 'gains.k_v', n, positive=True), per_joint(p, 'gains.k_p', n, positive=True),
-            per_joint(p, 'gains.c_mf', n, positive=True), per_joint(p, 'gains.c_sf', n, positive=True),
-            per_joint(p, 'observer.gain', n, positive=True), p['gains.gamma'], p['observer.enabled'],
-            p['signal_filter_hz'], p['use_acceleration_channel'],
-            per_joint(p, 'force_limit', n, math.inf, positive=True, allow_inf=True),
-            per_joint(p, 'torque_limit', n, math.inf, positive=True, allow_inf=True),
-            per_joint(p, 'observer.bound', n, math.inf, positive=True, allow_inf=True))
-    except ValueError as exc:
-        raise ParameterError(f"parameter 'gains.*' / 'observer.*': {exc}") from None
+from dob_control_ros.systems.euler_lagrange.loops import LockstepPairing, TeleopSideLoop, teleop_sample
+from dob_control_ros.systems.euler_lagrange.schema import (TELEOP_PARAMS, per_joint, teleop_model,
+                                                           teleop_side_from_params)
+from dob_control_ros.nodes.common import (latest_only_qos, DobNode, LoopStats, ParameterError, declare_parameters,
+                                          latched_depth, monotonic_s, ns_to_stamp, observer_controller_health,
+                                          reliable_qos, run_node, stamp_to_ns)
 
 
 class TeleopController(DobNode):
@@ -55,21 +39,23 @@ class TeleopController(DobNode):
     def __init__(self):
         super().__init__('teleop_controller')
         p = self.p = declare_parameters(self, TELEOP_PARAMS)
-        if p['model.type'] != 'two_link':
-            raise ParameterError("parameter 'model.type' must be 'two_link': the 4-channel law needs a square "
-                                 'task-space Jacobian (planar 2-joint arm, seed 003 Fig. 13)')
-        self.model = make_model(p)
+        self.model = teleop_model(p)
         n = self.n = self.model.dof
         self.side = teleop_side_from_params(p, self.model)
-        self.damping = per_joint(p, 'safe_damping', n)
+        self.node_observer = p['observer.mode'] == 'node' and p['observer.enabled']
+        if self.node_observer and p['trigger'] != 'state':
+            raise ParameterError("parameter 'observer.mode' = 'node' needs trigger: state (the controller steps a "
+                                 'sample once the observer node has estimated it)')
+        self.loop = TeleopSideLoop(self.side, per_joint(p, 'safe_damping', n), p['control_period'],
+                                   external_observer=self.node_observer)
         self.names = list(self.model.joint_names)
+        self.period_ns = int(round(p['control_period'] * 1e9))
+        # Own samples by stamp (joint state, acceleration, own force sensor; the observer node's estimate) and
+        # the other side's channel and force: trigger state steps them in order, trigger timer the newest.
+        self.pairing = LockstepPairing(self.period_ns, extra_own=('estimate',) if self.node_observer else ())
         self.js = None
-        self.js_by_stamp = {}
-        self.truth = {}
-        self.own_wrench = {}            # stamp -> q'' (a few recent samples, to pair with the joint state)
-        self.channel = None
+        self.channel = None             # trigger: timer: the newest of the other side's channel and forces
         self.f_h = self.f_e = None
-        self.prev = None           # (stamp_ns, f_applied over the next interval) of the last good sample
         self.input_state = 'waiting'
         self.rejected = {'nan': 0, 'size': 0, 'stale': 0, 'missing': 0}
         self.stats = LoopStats(p['control_period'])
@@ -84,16 +70,20 @@ class TeleopController(DobNode):
         # The other side's channel and force come from our own nodes (transient-local publishers): a subscription
         # matched late still gets their start state, which the other side sends only until its plant starts.
         # Our own plant's topics stay volatile (any plant matches): its held start state repeats until answered.
-        sub_qos = reliable_qos(8) if p['trigger'] == 'state' else latest_only_qos()
-        other_qos = reliable_qos(8, latched_history=True) if p['trigger'] == 'state' else latest_only_qos()
+        self.state_mode = p['trigger'] == 'state'
+        sub_qos = reliable_qos(8) if self.state_mode else latest_only_qos()
+        other_qos = reliable_qos(8, latched_history=True) if self.state_mode else latest_only_qos()
         self.create_subscription(JointState, iface.topic(pre, iface.JOINT_STATES), self.on_state, sub_qos)
         self.create_subscription(JointTrajectory, iface.topic(pre, iface.SIM_TRUTH), self.on_truth, sub_qos)
         self.create_subscription(MultiDOFJointTrajectory, iface.topic(other, iface.CHANNEL), self.on_channel, other_qos)
-        own_is_master = p['role'] == 'master'
+        self.own_is_master = p['role'] == 'master'
         self.create_subscription(WrenchStamped, iface.topic(p['master_prefix'], iface.SENSED_WRENCH), self.on_fh,
-                                 sub_qos if own_is_master else other_qos)
+                                 sub_qos if self.own_is_master else other_qos)
         self.create_subscription(WrenchStamped, iface.topic(p['slave_prefix'], iface.SENSED_WRENCH), self.on_fe,
-                                 other_qos if own_is_master else sub_qos)
+                                 other_qos if self.own_is_master else sub_qos)
+        if self.node_observer:
+            self.create_subscription(WrenchStamped, iface.topic(pre, iface.FORCE_ESTIMATE), self.on_estimate,
+                                     reliable_qos(8, latched_history=True))
         self.cmd_msg = JointState(name=self.names)
         self.chan_msg = MultiDOFJointTrajectory(joint_names=['end_effector'])
         self.chan_pt = MultiDOFJointTrajectoryPoint(transforms=[Transform()], velocities=[Twist()],
@@ -101,16 +91,11 @@ class TeleopController(DobNode):
         self.chan_msg.points = [self.chan_pt]
         self.est_msg = WrenchStamped()
         self.est_msg.header.frame_id = 'base'
-        self.state_mode = p['trigger'] == 'state'
-        self.other_channel = {}         # trigger: state: stamp -> the other side's channel / force message
-        self.other_wrench = {}
-        self.done_ns = None             # trigger: state: the last own sample stepped
-        self.start_answer = None        # ... our command answering the held start state (sent again while held)
-        self.start_ns = None            # ... the first own sample (the plants' held start, shared)
+        self.start_answer = None        # trigger: state: our command answering the held start state (sent again while held)
         self.channel_sent_ns = None
         self.last_step_wall_ns = None
-        self.period_ns = int(round(p['control_period'] * 1e9))
-        self.get_logger().info(f"{p['role']} controller up: observer {'on' if p['observer.enabled'] else 'off'}, "
+        self.get_logger().info(f"{p['role']} controller up: observer "
+                               f"{(p['observer.mode'] if p['observer.enabled'] else 'off')}, "
                                f"period {p['control_period']} s, signal filter {p['signal_filter_hz']} Hz, "
                                f"trigger {p['trigger']}")
 
@@ -130,104 +115,93 @@ class TeleopController(DobNode):
     # use the newest stamp that has both.
     def on_state(self, msg):
         s = stamp_to_ns(msg.header.stamp)
-        if self.state_mode and s == self.start_ns and self.start_answer is not None:
+        if self.state_mode and s == self.pairing.start_ns and self.start_answer is not None:
             # The plant still holds its start state: our answer to it may have been lost to a late match.
             self.pub_cmd(self.start_answer)
-        self.js_by_stamp[s] = msg
-        if len(self.js_by_stamp) > 8:
-            del self.js_by_stamp[min(self.js_by_stamp)]
+        self.pairing.add('state', s, msg)
         self._pair()
 
     def on_truth(self, msg):
-        self.truth[stamp_to_ns(msg.header.stamp)] = msg.points[0].accelerations if msg.points else ()
-        if len(self.truth) > 8:
-            del self.truth[min(self.truth)]
+        self.pairing.add('truth', stamp_to_ns(msg.header.stamp), msg.points[0].accelerations if msg.points else ())
+        self._pair()
+
+    def on_estimate(self, msg):
+        self.pairing.add('estimate', stamp_to_ns(msg.header.stamp), msg)
         self._pair()
 
     def _pair(self):
         if self.state_mode:
             self._step_ready_samples()
             return
-        both = set(self.js_by_stamp).intersection(self.truth).intersection(self.own_wrench)
+        st = self.pairing.streams
+        both = set(st['state']).intersection(st['truth']).intersection(st['own_wrench'])
         if both:
             s = max(both)
-            self.js = self.js_by_stamp[s]
+            self.js = st['state'][s]
             # The own force sensor at the same instant as the acceleration: the master's f_h holds the
             # hand's inertial reaction -M_h x'', which must match the x'' the NDOB (69) uses.
-            if self.p['role'] == 'master':
-                self.f_h = self.own_wrench[s]
+            if self.own_is_master:
+                self.f_h = st['own_wrench'][s]
             else:
-                self.f_e = self.own_wrench[s]
+                self.f_e = st['own_wrench'][s]
 
     def _own_wrench(self, msg):
-        self.own_wrench[stamp_to_ns(msg.header.stamp)] = msg
-        if len(self.own_wrench) > 8:
-            del self.own_wrench[min(self.own_wrench)]
+        self.pairing.add('own_wrench', stamp_to_ns(msg.header.stamp), msg)
         self._pair()
+
+    def _other(self, stream, msg):
+        if self.state_mode:
+            self.pairing.add(stream, stamp_to_ns(msg.header.stamp), msg)
+            self._step_ready_samples()
 
     def on_channel(self, msg):
         self.channel = msg
-        if self.state_mode:
-            self._keep(self.other_channel, msg)
+        self._other('channel', msg)
 
     def on_fh(self, msg):
-        if self.p['role'] == 'master':
+        if self.own_is_master:
             self._own_wrench(msg)
         else:
             self.f_h = msg
-            if self.state_mode:
-                self._keep(self.other_wrench, msg)
+            self._other('other_wrench', msg)
 
     def on_fe(self, msg):
-        if self.p['role'] == 'slave':
+        if not self.own_is_master:
             self._own_wrench(msg)
         else:
             self.f_e = msg
-            if self.state_mode:
-                self._keep(self.other_wrench, msg)
-
-    def _keep(self, by_stamp, msg):
-        by_stamp[stamp_to_ns(msg.header.stamp)] = msg
-        if len(by_stamp) > 8:
-            del by_stamp[min(by_stamp)]
-        self._step_ready_samples()
+            self._other('other_wrench', msg)
 
     # ---------------------------------------------------------------- trigger: state
     def _step_ready_samples(self):
         """Step every own sample, oldest first, whose inputs are all there (see the module doc)."""
-        while self.active_state_mode:
-            ready = sorted(s for s in set(self.js_by_stamp).intersection(self.truth).intersection(self.own_wrench)
-                           if self.done_ns is None or s > self.done_ns)
-            if not ready:
+        pairing = self.pairing
+        while self.state_mode and self.active:
+            s = pairing.next_complete(LockstepPairing.OWN)
+            if s is None:
                 return
-            s = ready[0]
-            if self.start_ns is None:
-                self.start_ns = s
-            self.js = self.js_by_stamp[s]
-            if s != self.channel_sent_ns or s == self.start_ns:
+            self.js = pairing.get('state', s)
+            if s != self.channel_sent_ns or s == pairing.start_ns:
                 # Once per sample; the held start state's again each time it comes (the plant repeats it while
                 # braked): the other side may not have been listening yet.
                 self.publish_own_channel(None, repeat=True)
-            other = s - self.period_ns if s > self.start_ns else s
-            ch, fo = self.other_channel.get(other), self.other_wrench.get(other)
-            if ch is None or fo is None:
-                return                                  # wait for the other side's sample k-1
-            own = self.own_wrench[s]
-            fh, fe = (own, fo) if self.p['role'] == 'master' else (fo, own)
+            other = pairing.other_of(s)
+            est = pairing.get('estimate', s) if self.node_observer else None
+            if other is None or (self.node_observer and est is None):
+                return                          # wait for the other side's sample k-1 (and our estimate of k)
+            ch, fo = other
+            own = pairing.get('own_wrench', s)
+            fh, fe = (own, fo) if self.own_is_master else (fo, own)
             now_ns = self.now_ns()
             start = monotonic_s()
             self.stats.tick_start(now_ns * 1e-9)
-            why, v = self._values(self.js, self.truth[s], ch, fh, fe)
-            self.done_ns = s
+            why, sample = teleop_sample(self.n, self.js, pairing.get('truth', s), ch, fh, fe, est)
+            pairing.done_ns = s
             self.last_step_wall_ns = now_ns
-            self._step(why, v, s)
-            if s == self.start_ns and self.input_state != 'waiting':
+            self._step(why, sample, s)
+            if s == pairing.start_ns and self.input_state != 'waiting':
                 self.start_answer = copy.deepcopy(self.cmd_msg)
             self.stats.tick_end(monotonic_s() - start)
-
-    @property
-    def active_state_mode(self):
-        return self.state_mode and self.active
 
     def watchdog(self):
         """trigger: state: report (not act: the lockstep plant applies the safe torque itself) when no step could
@@ -240,69 +214,44 @@ class TeleopController(DobNode):
             self.get_logger().error('no complete input (own state, other side\'s channel and force) for '
                                     f"{self.p['state_timeout_s']} s", throttle_duration_sec=1.0)
 
-    # ---------------------------------------------------------------- inputs
+    # ---------------------------------------------------------------- trigger: timer
     def _inputs(self, now_ns):
-        """(why, values): why None when everything is fresh and finite."""
+        """(why, sample): why None when everything is fresh and finite."""
         js, ch, fh, fe = self.js, self.channel, self.f_h, self.f_e
         if js is None or ch is None or fh is None or fe is None:
             return 'missing', None
-        s = stamp_to_ns(js.header.stamp)
-        acc = self.truth.get(s)
+        acc = self.pairing.get('truth', stamp_to_ns(js.header.stamp))
         if acc is None:
             return 'missing', None
-        why, v = self._values(js, acc, ch, fh, fe)
+        why, sample = teleop_sample(self.n, js, acc, ch, fh, fe)
         if why is not None:
-            return why, v
+            return why, sample
         timeout = self.p['state_timeout_s']
         for m in (js, ch, fh, fe):
             if (now_ns - stamp_to_ns(m.header.stamp)) * 1e-9 > timeout:
-                return 'stale', v
-        return None, v
+                return 'stale', sample
+        return None, sample
 
-    def _values(self, js, acc, ch, fh, fe):
-        """(why, values) of one sample's messages: why 'size' or 'nan' for unusable ones, else None."""
-        s = stamp_to_ns(js.header.stamp)
-        if len(js.position) != self.n or len(js.velocity) != self.n or len(js.effort) != self.n or len(acc) != self.n:
-            return 'size', None
-        if not ch.points or not ch.points[0].transforms or not ch.points[0].velocities or not ch.points[0].accelerations:
-            return 'size', None
-        pt = ch.points[0]
-        v = {
-            'q': np.asarray(js.position, dtype=float), 'qd': np.asarray(js.velocity, dtype=float),
-            'tau': np.asarray(js.effort, dtype=float), 'qdd': np.asarray(acc, dtype=float),
-            'ox': np.array([pt.transforms[0].translation.x, pt.transforms[0].translation.y]),
-            'oxd': np.array([pt.velocities[0].linear.x, pt.velocities[0].linear.y]),
-            'oxdd': np.array([pt.accelerations[0].linear.x, pt.accelerations[0].linear.y]),
-            'f_h': np.array([fh.wrench.force.x, fh.wrench.force.y]),
-            'f_e': -np.array([fe.wrench.force.x, fe.wrench.force.y]),   # slave's sensor reads -f_e
-            'stamp': s,
-        }
-        if not all(np.all(np.isfinite(x)) for k, x in v.items() if k != 'stamp'):
-            return 'nan', v
-        return None, v
-
-    # ---------------------------------------------------------------- loop
     def tick(self):
         """trigger: timer: one step with the newest inputs; the command is stamped with our clock."""
         start = monotonic_s()
         now_ns = self.now_ns()
         self.stats.tick_start(now_ns * 1e-9)
-        why, v = self._inputs(now_ns)
-        self._step(why, v, now_ns)
+        why, sample = self._inputs(now_ns)
+        self._step(why, sample, now_ns)
         self.stats.tick_end(monotonic_s() - start)
 
-    def _step(self, why, v, cmd_stamp_ns):
-        """Control law (or the safe torque) for one sample's inputs; publishes the command, estimate, channel."""
-        side = self.side
-        f_hat = np.full(self.n, math.nan)
+    # ---------------------------------------------------------------- loop
+    def _step(self, why, sample, cmd_stamp_ns):
+        """The loop's step (or the safe torque) for one sample; publishes the command, estimate, channel."""
         if why is not None:
             if why != 'missing' or self.input_state not in ('waiting', 'missing'):
                 self.rejected[why] += 1
             if why != self.input_state and self.input_state != 'waiting':
                 self.get_logger().error(f'input rejected ({why}): safe damping torque', throttle_duration_sec=1.0)
             self.input_state = why if not (why == 'missing' and self.input_state == 'waiting') else 'waiting'
-            qd = v['qd'] if v is not None and np.all(np.isfinite(v['qd'])) else np.zeros(self.n)
-            tau = damping_torque(qd, self.damping, side.torque_limit)
+            tau = self.loop.safe_torque(sample.qd if sample is not None else None)
+            f_hat = np.full(self.n, np.nan)
             if self.js is not None and not self.state_mode:
                 self.publish_own_channel(cmd_stamp_ns)
             if self.input_state == 'waiting':
@@ -311,33 +260,14 @@ class TeleopController(DobNode):
                 return
         else:
             self.input_state = 'ok'
-            q, qd, qdd = v['q'], v['qd'], v['qdd']
-            x, xd, xdd = side.cartesian_state(q, qd, qdd)
-            if self.p['role'] == 'master':
-                dx, dxd = x - v['ox'], xd - v['oxd']
-            else:
-                dx, dxd = v['ox'] - x, v['oxd'] - xd
-            s = v['stamp']
-            dt = (s - self.prev) * 1e-9 if self.prev is not None else self.p['control_period']
-            try:
-                if self.prev is not None and s != self.prev:
-                    # The force applied over the interval that ended at this sample: J^-T tau (49).
-                    f_applied = np.linalg.solve(self.model.jacobian(q).T, v['tau'])
-                    side.observe(q, qd, qdd, f_applied, v['f_h'], v['f_e'], dx, dxd, dt)
-                self.prev = s
-                out = side.control(q, qd, v['ox'], v['oxd'], v['oxdd'], v['f_h'], v['f_e'], dt)
-                tau = out['tau']
-                if not np.all(np.isfinite(tau)):
-                    raise FloatingPointError(f'non-finite torque {tau}')
-                f_hat = out['f_hat'] if side.use_observer else np.zeros(self.n)
-            except (np.linalg.LinAlgError, FloatingPointError, ValueError) as exc:
-                # At a singular Jacobian (q2 = 0) or with a non-finite result: never send it, damp.
+            res = self.loop.step(sample)
+            if res.event == 'failed':
                 self.rejected['compute'] = self.rejected.get('compute', 0) + 1
-                self.get_logger().error(f'control law failed ({exc}): safe damping torque', throttle_duration_sec=1.0)
-                tau = damping_torque(qd, self.damping, side.torque_limit)
-                f_hat = np.full(self.n, math.nan)
-            self.saturated_ticks += int(side.saturated)
-            self.publish_channel(s, x, xd, xdd)
+                self.get_logger().error(f'control law failed ({res.error}): safe damping torque',
+                                        throttle_duration_sec=1.0)
+            tau, f_hat = res.tau, res.f_hat
+            self.saturated_ticks += int(res.saturated)
+            self.publish_channel(sample.stamp_ns, res.x, res.xd, res.xdd)
         self.cmd_msg.header.stamp = ns_to_stamp(cmd_stamp_ns)
         self.cmd_msg.effort = [float(t) for t in tau]
         self.pub_cmd(self.cmd_msg)
@@ -351,7 +281,7 @@ class TeleopController(DobNode):
         test (trigger: state, where the sample has just arrived); repeat: also if this sample's was sent."""
         js = self.js
         s = stamp_to_ns(js.header.stamp)
-        acc = self.truth.get(s)
+        acc = self.pairing.get('truth', s)
         if acc is None or len(acc) != self.n or len(js.position) != self.n or len(js.velocity) != self.n:
             return
         q, qd, qdd = (np.asarray(a, dtype=float) for a in (js.position, js.velocity, acc))

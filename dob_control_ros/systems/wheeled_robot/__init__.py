@@ -19,6 +19,7 @@ SYSTEM = System(
     kinds=(ScenarioKind(
         name='wmr',
         compute=f'{_HERE}.checks:compute',
+        metrics=f'{_HERE}.checks:METRICS',
         plots=f'{_HERE}.plots:make_wmr_plots',
         summary=(('tracking RMS [m]', 'tracking_rms_m', 1.0), ('d-estimation RMS / amplitude', 'estimation_rms_ratio', 1.0),
                  ('solve p50 [ms]', 'solve_time_p50_s', 1e3), ('solve p99 [ms]', 'solve_time_p99_s', 1e3),

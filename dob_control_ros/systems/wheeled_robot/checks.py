@@ -10,7 +10,7 @@ import math
 import numpy as np
 
 from dob_control_ros.evaluation.checks import checks_config, load_run, merge_runner_metrics
-from dob_control_ros.evaluation.metrics import (json_clean as _clean, loop_timing, maximum as _max,
+from dob_control_ros.evaluation.metrics import (json_clean as _clean, loop_timing, loop_timing_names, maximum as _max,
                                                 percentile as _pct, rms as _rms, sorted_by_stamp as _sorted_by_stamp,
                                                 stamp_ns, to_float as _float, topic_metric_name, truthy as _truthy)
 from dob_control_ros.evaluation.params import get_path, node_params
@@ -21,6 +21,19 @@ from dob_control_ros.systems.wheeled_robot.observer_replay import (ReplayError, 
 DEFAULT_WINDOW_START_FRACTION = 0.5
 INPUT_SET_TOLERANCE = 1e-6
 FALLBACK_KINDS = ('shifted_plan', 'relaxed', 'stop', 'bad_input')  # interface.MPC_STATUS_KEYS 'fallback'
+
+# Every metric compute() gives (ScenarioKind.metrics: a check on another name is refused before launch).
+METRICS = loop_timing_names('control') + loop_timing_names('plant') + (
+    'duration_s', 'window_start_s', 'window_end_s', 'window_start_fraction', 'ticks', 'missing_ticks',
+    'tracking_rms_m', 'tracking_rms_full_m', 'tracking_max_m', 'tracking_samples', 'tracking_excluded_samples',
+    'estimation_rms', 'estimation_rms_full', 'estimation_rms_ratio', 'estimation_max_abs', 'estimation_samples',
+    'estimation_excluded_samples', 'estimation_unmatched_stamps', 'disturbance_amplitude', 'observer_type',
+    'observer_replay_max_abs_diff', 'observer_replay_ticks', 'observer_replay_error',
+    'solve_time_p50_s', 'solve_time_p90_s', 'solve_time_p99_s', 'solve_time_max_s', 'solve_time_mean_s',
+    'solver_failures', 'fallbacks', 'fallbacks.*', 'fallback_total', 'fallback_stop_fraction',
+    'fallback_stop_fraction_window', 'feasibility_active_fraction', 'feasibility_first_active_s', 'projected_count',
+    'constraint_violations', 'input_set_max', 'input_rejections', 'input_rejections_at_start',
+    'input_rejections_at_start_not_missing', 'input_wait_at_start_s')
 
 
 def _compute(params, msgs):
