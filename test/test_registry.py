@@ -51,7 +51,8 @@ def toy_scenario(tmp_path, name, observer_gain=10.0):
 
 def test_the_registry_lists_the_toy_system_only_when_named(toy):
     names = [s.name for s in systems.all_systems()]
-    assert names[:3] == ['arm_cnric', 'euler_lagrange', 'wheeled_robot'] and names[-1] == 'toy_first_order'
+    assert {'arm_cnric', 'euler_lagrange', 'multirotor', 'wheeled_robot'} <= set(names[:-1])
+    assert names[-1] == 'toy_first_order'
     assert systems.node_modules()['toy_plant'] == 'toy_system.plant'
     assert systems.scenario_kind('toy')[0].name == 'toy_first_order'
 

@@ -1,0 +1,19 @@
+# As multirotor_hover_wind_mass with the observer as its own node (multirotor_observer): the controller acts on
+# each odometry sample once the observer's estimate of it is in (observer.mode: node). The observer runs with a
+# copy of the controller's section (share_sections), so its estimates are those of the embedded observer.
+scenario_runner:
+  ros__parameters:
+    base: multirotor_hover_wind_mass.yaml
+    description: "quadrotor hover, wind + 20 % mass error, linear MPC, the observer as its own node"
+    nodes: [multirotor_observer, mpc_controller, multirotor_plant]
+    share_sections: {multirotor_observer: mpc_controller}
+    checks:
+      max_observer_replay_max_abs_diff: 1.0e-9   # the observer node re-run on the bag (deterministic)
+    compare:
+      vs_no_observer: {baseline: multirotor_hover_wind_mass_nodob, metric: steady_offset_m, min_ratio: 10.0}
+mpc_controller:
+  ros__parameters:
+    observer: {mode: node}
+multirotor_observer:
+  ros__parameters:
+    observer: {mode: embedded}        # the observer itself (its copy of the controller's section)

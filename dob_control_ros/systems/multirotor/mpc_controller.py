@@ -1,0 +1,180 @@
+"""``mpc_controller``: the multirotor's position MPC (seed 002) as a node: glue around loops.MpcLoop.
+
+Per /quad/odometry sample (the plant's 100 Hz paces it; a watchdog at control_period covers silence):
+  1. the sample is checked (finite, unit quaternion) and must be younger than state_timeout_s: otherwise the
+     hover command (level, hover thrust of the nominal mass) and a diagnostics ERROR;
+  2. d_hat: observer.mode 'embedded' steps loops.ObserverLoop here with the command applied since the previous
+     sample; 'node' waits for the multirotor_observer node's estimate of this very sample (by stamp); 'none': 0;
+  3. MpcLoop.step: the MPC solve and its safety chain (shifted plan -> LQR -> hover), the command mapping;
+  4. /quad/command (stamp = the odometry sample's), /quad/controller/status every tick, /quad/controller/plan
+     every plan_every ticks.
+"""
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry, Path
+from sensor_msgs.msg import JointState
+
+from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, declare_parameters,
+                                          key_values, latest_only_qos, monotonic_s, ns_to_stamp, reliable_qos,
+                                          run_node, stamp_to_ns)
+from dob_control_ros.systems.multirotor import interface as iface
+from dob_control_ros.systems.multirotor.loops import model_input, odometry_sample
+from dob_control_ros.systems.multirotor.schema import MPC_PARAMS, make_mpc_loop, make_observer_loop
+
+PLAN_EVERY = 10
+
+
+class MpcController(DobNode):
+    def __init__(self):
+        super().__init__('mpc_controller')
+        p = self.p = declare_parameters(self, MPC_PARAMS)
+        self.loop = make_mpc_loop(p)
+        self.mode = p['observer.mode']
+        self.observer = make_observer_loop(p) if self.mode == 'embedded' else None
+        self.mass, self.g = p['model.mass'], self.loop.g
+        self.latest = None                 # newest odometry sample (checked) and its message stamp
+        self.estimates = {}                # observer.mode node: stamp -> d_hat
+        self.prev = None                   # (sample, command) of the last controlled tick: the applied input
+        self.last_tick_ns = None
+        self.input_state = 'waiting'
+        self.rejected = {'nan': 0, 'quaternion': 0, 'stale': 0, 'estimate': 0}
+        self.stats = LoopStats(p['control_period'])
+        self.ticks = 0
+        qos = reliable_qos(LATCHED_DEPTH, latched_history=True)
+        self.pub_cmd = self.create_counted_publisher(JointState, iface.COMMAND, qos)
+        self.pub_status = self.create_counted_publisher(DiagnosticArray, iface.STATUS, qos)
+        self.pub_plan = self.create_counted_publisher(Path, iface.PLAN, reliable_qos(10, latched_history=True))
+        self.cmd_msg = JointState(name=list(iface.COMMAND_NAMES))
+        self.create_subscription(Odometry, iface.ODOMETRY, self.on_odom, latest_only_qos())
+        if self.mode == 'node':
+            self.create_subscription(WrenchStamped, iface.FORCE_ESTIMATE, self.on_estimate, reliable_qos(10))
+        self.timer = self.create_timer(p['control_period'], self.watchdog)
+        self.get_logger().info(f"{p['controller.type']} MPC up: N = {self.loop.mpc.N} x {self.loop.mpc.dt} s, "
+                               f"observer {self.mode}, reference {p['reference.type']}")
+
+    # ------------------------------------------------------------------ inputs
+    def on_odom(self, msg):
+        why, sample = odometry_sample(msg)
+        if why is not None:
+            self.reject(why, self.now_ns())
+            return
+        self.latest = sample
+        if self.mode != 'node':
+            self.tick(sample)
+        elif sample.stamp_ns in self.estimates:
+            self.tick(sample)
+
+    def on_estimate(self, msg):
+        f = np.array([msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z])
+        s = stamp_to_ns(msg.header.stamp)
+        self.estimates[s] = f / self.mass if np.all(np.isfinite(f)) else None
+        while len(self.estimates) > 16:
+            del self.estimates[min(self.estimates)]
+        if self.latest is not None and self.latest.stamp_ns == s and (self.prev is None or self.prev[0].stamp_ns != s):
+            self.tick(self.latest)
+
+    def watchdog(self):
+        """No usable sample for state_timeout_s: hover (level, hover thrust), diagnostics ERROR."""
+        now = self.now_ns()
+        if self.latest is None:
+            return
+        if (now - self.latest.stamp_ns) * 1e-9 > self.p['state_timeout_s'] and \
+                (self.last_tick_ns is None or (now - self.last_tick_ns) * 1e-9 > self.p['state_timeout_s']):
+            self.reject('stale', now)
+
+    def reject(self, why, now_ns):
+        self.rejected[why] = self.rejected.get(why, 0) + 1
+        if self.input_state != why:
+            self.get_logger().error(f'odometry unusable ({why}): hover command', throttle_duration_sec=1.0)
+        self.input_state = why
+        self.last_tick_ns = now_ns
+        cmd = self.loop.hover(self.latest) if self.latest is not None else (0.0, 0.0, 0.0, self.mass * self.g)
+        self.prev = None                  # the observer restarts from its estimate when odometry returns
+        self.publish(now_ns, cmd, {'input_ok': False, 'input_error': why, 'fallback': 'hover'})
+
+    # ------------------------------------------------------------------ loop
+    def tick(self, s):
+        start = monotonic_s()
+        now = self.now_ns()
+        self.stats.tick_start(now * 1e-9)
+        if (now - s.stamp_ns) * 1e-9 > self.p['state_timeout_s']:
+            self.reject('stale', now)
+            return
+        if self.mode == 'embedded':
+            u_applied = model_input(self.prev[1], self.prev[0], self.mass, self.g) if self.prev else None
+            d_hat = self.observer.step(s, u_applied).d_hat
+        elif self.mode == 'node':
+            d_hat = self.estimates.get(s.stamp_ns)
+            if d_hat is None:
+                self.reject('estimate', now)
+                return
+        else:
+            d_hat = None
+        if self.input_state != 'ok' and self.input_state != 'waiting':
+            self.get_logger().info(f'odometry usable again (was {self.input_state})')
+        self.input_state = 'ok'
+        res = self.loop.step(s, d_hat)
+        self.prev = (s, res.command)
+        self.last_tick_ns = now
+        d = np.zeros(3) if d_hat is None else d_hat
+        self.publish(s.stamp_ns, res.command, {
+            'input_ok': True, 'input_error': '', 'controller': self.p['controller.type'],
+            'solve_time_s': float(res.solve_time_s), 'iterations': int(res.iterations), 'status': res.status,
+            'fallback': res.fallback, 'ref_x': float(res.reference[0]), 'ref_y': float(res.reference[1]),
+            'ref_z': float(res.reference[2]), 'ref_yaw': float(res.reference[3]), 'u_phi': float(res.u_model[0]),
+            'u_theta': float(res.u_model[1]), 'u_thrust': float(res.u_model[2]), 'd_x': float(d[0]),
+            'd_y': float(d[1]), 'd_z': float(d[2]), 'observer': self.mode})
+        self.ticks += 1
+        if self.ticks % PLAN_EVERY == 0 and np.all(np.isfinite(res.plan_p)):
+            self.publish_plan(s.stamp_ns, res.plan_p)
+        self.stats.tick_end(monotonic_s() - start)
+
+    # ------------------------------------------------------------------ outputs
+    def publish(self, stamp_ns, cmd, values):
+        self.cmd_msg.header.stamp = ns_to_stamp(stamp_ns)
+        self.cmd_msg.position = [float(v) for v in cmd]
+        self.pub_cmd(self.cmd_msg)
+        values = {'odom_stamp_ns': int(stamp_ns), **values, 'cmd_roll': float(cmd[0]), 'cmd_pitch': float(cmd[1]),
+                  'cmd_yaw_rate': float(cmd[2]), 'cmd_thrust': float(cmd[3])}
+        msg = DiagnosticArray()
+        msg.header.stamp = ns_to_stamp(stamp_ns)
+        ok = values['input_ok'] and values.get('fallback') == 'none'
+        msg.status = [DiagnosticStatus(level=DiagnosticStatus.OK if ok else DiagnosticStatus.ERROR, name='mpc_status',
+                                       message=values.get('fallback', 'bad_input'), hardware_id='dob_control_ros',
+                                       values=key_values({k: (str(v).lower() if isinstance(v, bool) else v)
+                                                          for k, v in values.items()}))]
+        self.pub_status(msg)
+
+    def publish_plan(self, stamp_ns, plan_p):
+        path = Path()
+        path.header.stamp = ns_to_stamp(stamp_ns)
+        path.header.frame_id = iface.WORLD_FRAME
+        dt_ns = int(round(self.loop.mpc.dt * 1e9))
+        for k, p in enumerate(plan_p):
+            ps = PoseStamped()
+            ps.header.stamp = ns_to_stamp(stamp_ns + k * dt_ns)
+            ps.header.frame_id = iface.WORLD_FRAME
+            ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = (float(v) for v in p)
+            ps.pose.orientation.w = 1.0
+            path.poses.append(ps)
+        self.pub_plan(path)
+
+    def health(self):
+        s = self.stats.summary()
+        s.update({f'rejected_{k}': v for k, v in self.rejected.items()})
+        s.update({f'fallback_{k}': v for k, v in self.loop.counts.items()})
+        s['input'] = self.input_state
+        if self.input_state not in ('ok', 'waiting'):
+            return DiagnosticStatus.ERROR, f'odometry {self.input_state}: hover', s
+        if self.loop.counts['lqr'] or self.loop.counts['hover']:
+            return DiagnosticStatus.WARN, 'MPC fell back (see fallback_*)', s
+        return DiagnosticStatus.OK, 'ok', s
+
+
+def main(args=None):
+    run_node(MpcController, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,124 @@
+"""The multirotor nodes as real processes over DDS (seed 002): the plant refuses bad commands and falls back to
+level attitude at its failsafe thrust when commands stop; the controller answers each odometry sample with a
+command stamped with it, hovers on NaN or stale odometry (diagnostics ERROR) and recovers; bad parameters exit
+2 naming the parameter."""
+import math
+import subprocess
+import sys
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+
+from ros_harness import ROOT, NodeProcess, Probe, node_env, ros_arg_value, unique_domain_id
+from dob_control_ros.models.multirotor import GRAVITY, quat_to_rot, rot_to_euler_zyx
+from dob_control_ros.nodes.common import ns_to_stamp
+from dob_control_ros.systems.multirotor import interface as iface
+
+PLANT = 'sim_nodes.multirotor_plant'
+CONTROLLER = 'dob_control_ros.systems.multirotor.mpc_controller'
+
+
+def command(probe, values, names=iface.COMMAND_NAMES):
+    m = JointState(name=list(names))
+    m.header.stamp = ns_to_stamp(probe.node.get_clock().now().nanoseconds)
+    m.position = [float(v) for v in values]
+    return m
+
+
+def attitude(odom):
+    o = odom.pose.pose.orientation
+    return rot_to_euler_zyx(quat_to_rot([o.w, o.x, o.y, o.z]))
+
+
+def test_plant_refuses_bad_commands_and_levels_out_when_they_stop(tmp_path):
+    """A 0.1 rad roll command tilts the vehicle; commands with NaN, 3 values or other names leave it on the last
+    good one (1.5 s of them, within cmd_timeout_s); once commands stop for cmd_timeout_s it returns to level
+    (failsafe thrust)."""
+    domain = unique_domain_id()
+    probe = Probe(domain)
+    probe.subscribe(Odometry, iface.ODOMETRY)
+    pub = probe.node.create_publisher(JointState, iface.COMMAND, 10)
+    plant = NodeProcess(PLANT, domain, params={'cmd_timeout_s': 1.5}, log_dir=tmp_path)
+    hover = 0.68 * GRAVITY
+    try:
+        roll = lambda: attitude(probe.received[iface.ODOMETRY][-1])[0] if probe.received[iface.ODOMETRY] else None  # noqa: E731
+        assert probe.spin_until(lambda: roll() is not None and abs(roll() - 0.1) < 0.005, 30.0,
+                                every=lambda: pub.publish(command(probe, [0.1, 0.0, 0.0, hover])))
+        for bad in ([math.nan, 0.0, 0.0, hover], [0.0, 0.0, hover]):
+            probe.spin_until(lambda: False, 0.5, every=lambda: pub.publish(command(probe, bad)))
+            assert abs(roll() - 0.1) < 0.005, bad
+        probe.spin_until(lambda: False, 0.5,
+                         every=lambda: pub.publish(command(probe, [0.0, 0.0, 0.0, hover], names=('a', 'b', 'c', 'd'))))
+        assert abs(roll() - 0.1) < 0.005
+        assert probe.spin_until(lambda: abs(roll()) < 0.005, 8.0)           # silence: level again
+        assert all(math.isfinite(m.pose.pose.position.z) for m in probe.received[iface.ODOMETRY])
+    finally:
+        code = plant.stop()
+        probe.close()
+    assert code == 0
+    out = plant.output()
+    assert 'command rejected (nan)' in out and 'command rejected (size)' in out and 'command rejected (names)' in out
+
+
+def odometry(probe, z=1.0, nan=False, age_s=0.0):
+    m = Odometry()
+    m.header.stamp = ns_to_stamp(probe.node.get_clock().now().nanoseconds - int(age_s * 1e9))
+    m.header.frame_id, m.child_frame_id = iface.WORLD_FRAME, iface.BODY_FRAME
+    m.pose.pose.position.z = math.nan if nan else z
+    m.pose.pose.orientation.w = 1.0
+    return m
+
+
+def test_controller_answers_samples_hovers_on_bad_odometry_and_recovers(tmp_path):
+    domain = unique_domain_id()
+    probe = Probe(domain)
+    probe.subscribe(JointState, iface.COMMAND)
+    probe.subscribe(DiagnosticArray, iface.STATUS)
+    pub = probe.node.create_publisher(Odometry, iface.ODOMETRY, 10)
+    ctrl = NodeProcess(CONTROLLER, domain, log_dir=tmp_path)
+    try:
+        sent = []
+
+        def send(**kw):
+            m = odometry(probe, **kw)
+            sent.append(m.header.stamp)
+            pub.publish(m)
+        cmds = probe.received[iface.COMMAND]
+        # 0.5 m below the reference: it climbs (thrust above hover), stamped with the sample it answers
+        assert probe.spin_until(lambda: len(cmds) > 5, 30.0, every=lambda: send(z=0.5))
+        c = cmds[-1]
+        assert c.position[3] > 0.68 * GRAVITY and tuple(c.name) == iface.COMMAND_NAMES
+        assert any(c.header.stamp == s for s in sent)
+        status = probe.received[iface.STATUS]
+
+        def last_status():
+            return {kv.key: kv.value for kv in status[-1].status[0].values} if status else {}
+        for kw, why in (({'nan': True}, 'nan'), ({'age_s': 1.0}, 'stale')):
+            assert probe.spin_until(lambda: last_status().get('input_error') == why, 10.0, every=lambda: send(**kw))
+            c = cmds[-1]
+            assert c.position[0] == 0.0 and c.position[1] == 0.0 and c.position[2] == 0.0
+            assert c.position[3] == pytest.approx(0.68 * GRAVITY)            # hover thrust, level
+            assert probe.spin_until(lambda: last_status().get('input_ok') == 'true', 10.0, every=lambda: send(z=1.0))
+    finally:
+        code = ctrl.stop()
+        probe.close()
+    assert code == 0
+    assert 'odometry unusable (nan): hover command' in ctrl.output()
+
+
+@pytest.mark.parametrize('module, params, names', [
+    (CONTROLLER, {'observer.q_d': [0.0, 1.0, 1.0]}, ["'observer.q_d'"]),
+    (CONTROLLER, {'mpc.thrust_min': 20.0, 'mpc.thrust_max': 14.0}, ["'mpc.thrust_min'"]),
+    (CONTROLLER, {'mpc.horizon': 0}, ["'mpc.horizon'"]),
+    (PLANT, {'vehicle.inertia': [0.007, 0.007]}, ["'vehicle.inertia'"]),
+], ids=['q_d_zero', 'thrust_bounds', 'horizon0', 'inertia2'])
+def test_bad_parameters_exit_2_naming_the_parameter(module, params, names):
+    argv = [sys.executable, '-m', module, '--ros-args']
+    for k, v in params.items():
+        argv += ['-p', f'{k}:={ros_arg_value(v)}']
+    r = subprocess.run(argv, capture_output=True, text=True, env=node_env(unique_domain_id()), cwd=str(ROOT), timeout=60)
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    for name in names:
+        assert name in r.stderr, (name, r.stderr)

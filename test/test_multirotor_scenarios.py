@@ -1,0 +1,30 @@
+"""End to end, seed 002: the runner starts the quadrotor plant, the multirotor_observer node, the linear MPC
+controller and the recorder as real processes over DDS, records, and checks the bag offline. One short run in
+`make test` (10 s of wall clock instead of the suite's 15 s: the steady window is the last 3 s, the start-up takes
+~3 s); the suite runs the embedded-observer and no-observer hover beside it (README table).
+
+Hover under 0.3/0.2 N of wind and a 20 % mass error with the observer as its own node: the steady offset is below
+the issue's 1 cm (measured 3e-8 m: the observer makes the MPC offset-free), the observer re-run on the bag gives
+its recorded estimates (2e-16), and the estimate holds the payload's weight shortfall along z."""
+import pytest
+
+from scenario_helpers import assert_passed, run_all
+
+DURATION_S = 10.0
+
+
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory):
+    return run_all(('multirotor_hover_wind_mass_observer_node',), tmp_path_factory.mktemp('multirotor'),
+                   plots=('multirotor_hover_wind_mass_observer_node',), duration=DURATION_S)
+
+
+def test_hover_with_the_observer_node_is_offset_free(runs):
+    rep = runs['multirotor_hover_wind_mass_observer_node']
+    assert_passed('multirotor_hover_wind_mass_observer_node', rep)
+    m = rep['metrics']
+    assert m['steady_offset_m'] < 0.01 and m['observer_replay_compared'] > 0.8 * DURATION_S / 0.01 * 0.5
+    # d_z holds the payload: thrust sized for 0.68 kg lifts 0.816 kg, d = -(0.2 g) in the model's terms (the MPC's
+    # thrust deviation T = 0.2 g balances it): measured -1.961 m/s^2
+    assert m['d_hat_final_z'] == pytest.approx(-0.2 * 9.8066, rel=0.02)
+    assert m['mass_true'] == pytest.approx(0.816)
