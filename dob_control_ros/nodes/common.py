@@ -143,7 +143,9 @@ class LoopStats:
         w = self._work[np.isfinite(self._work)]
         out = {'ticks': self.ticks, 'deadline_misses': self.deadline_misses}
         if p.size:
-            out.update(rate_hz=1.0 / float(np.mean(p)), period_p50_ms=1e3 * float(np.median(p)),
+            mean = float(np.mean(p))
+            # rate None when no time passed between the ticks (a node stepping a held sample again and again)
+            out.update(rate_hz=1.0 / mean if mean > 0.0 else None, period_p50_ms=1e3 * float(np.median(p)),
                        period_p99_ms=1e3 * float(np.percentile(p, 99)), period_max_ms=1e3 * float(np.max(p)))
         if w.size:
             out.update(work_p50_ms=1e3 * float(np.median(w)), work_p99_ms=1e3 * float(np.percentile(w, 99)))
@@ -236,7 +238,11 @@ class DobNode(Node):
         return DiagnosticStatus.OK, 'ok', {}
 
     def _publish_diagnostics(self):
-        level, message, values = self.health()
+        try:
+            level, message, values = self.health()
+        except Exception as exc:  # noqa: BLE001  (a fault in the report must not stop the node's loop)
+            self.get_logger().error(f'health() raised {type(exc).__name__}: {exc}', throttle_duration_sec=10.0)
+            level, message, values = DiagnosticStatus.ERROR, f'health report failed: {type(exc).__name__}', {}
         msg = DiagnosticArray()
         msg.header.stamp = ns_to_stamp(self.now_ns())
         msg.status = [DiagnosticStatus(level=level, name=self.get_name(), message=message,

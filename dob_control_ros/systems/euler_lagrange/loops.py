@@ -42,6 +42,10 @@ class ElObserverLoop:
         self.max_gap_s = float(max_gap_s)
         self._prev = None            # (stamp_ns, q, qd) of the last sample stepped
 
+    def last_stamp_ns(self):
+        """Stamp of the last sample stepped (None before the first)."""
+        return None if self._prev is None else self._prev[0]
+
     def restart(self):
         """The next sample restarts the observer (after a failed control law)."""
         self.observer.initialized = False

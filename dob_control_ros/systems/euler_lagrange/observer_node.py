@@ -53,7 +53,8 @@ class ElObserverNode(DobNode):
             self.get_logger().error(f'joint state rejected ({why}): no estimate for it', throttle_duration_sec=1.0)
             return
         stamp = stamp_to_ns(msg.header.stamp)
-        self.stats.tick_start(stamp * 1e-9)
+        if stamp != self.loop.last_stamp_ns():
+            self.stats.tick_start(stamp * 1e-9)          # a held sample again is not a tick of the loop
         res = self.loop.step(JointSample(stamp, q, qd, np.asarray(msg.effort, dtype=float)))
         self.msg.header.stamp = msg.header.stamp
         self.msg.effort = [float(v) for v in res.tau_hat]
