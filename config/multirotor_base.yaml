@@ -81,6 +81,13 @@ mpc_controller:
       thrust_max: 14.7099             # 1.5 g
     linear:
       formulation: condensed
+    nonlinear:
+      horizon: 20                     # the ACADO listing's N
+      q: [300.0, 300.0, 500.0, 10.0, 10.0, 30.0, 20.0, 20.0]   # mav_control_rw's NMPC: q_x/y/z, q_vx/vy/vz, q_roll/pitch
+      r: [50.0, 50.0, 1.0]            # ours: roll_ref, pitch_ref, vertical acceleration
+      tilt_max: 0.7853981633974483    # the listing: 45 deg
+      mode: rti
+      max_iterations: 10
     solve_time_budget_s: 0.008
     state_timeout_s: 0.1              # 10 samples: this VM stalls a process 10-150 ms now and then (README)
     yaw_gain: 1.5

@@ -132,17 +132,12 @@ def test_teleop_ndobs_as_their_own_nodes_give_the_embedded_commands(teleop_runs)
 def test_replay_reproduces_the_teleop_sides_and_scores_other_ndob_gains(teleop_runs):
     """python -m dob_control_ros.replay re-runs each teleoperation node through its loop object: exactly (0.0) on
     command, estimate and channel (every teleop run's checks assert it for both controllers, and for the observer
-    nodes where they ran; here the command line on the observer node). A 5x lower NDOB gain (L = 10 instead of
+    nodes where they ran). A 5x lower NDOB gain (L = 10 instead of
     the seed's 50) scores worse against the lumped disturbance, a 4x higher one better: measured on the 30 s run
     (master) 0.406 / 0.0306 against 0.136 N m recorded (3.0x worse, 4.4x better; slave alike); asserted 2x
     each way."""
-    import subprocess
-    import sys
     from dob_control_ros.replay import with_overrides
     from dob_control_ros.systems.euler_lagrange.teleop_replay import replay_master_controller
-    p = subprocess.run([sys.executable, '-m', 'dob_control_ros.replay', teleop_runs['teleop_ndob_observer_node']['run_dir'], '--node',
-                        'slave_observer'], capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0 and 'max |recorded - re-run| = 0 ' in p.stdout, p.stdout + p.stderr
     run_dir = teleop_runs['teleop_ndob']['run_dir']
     msgs, params = read_run(run_dir), load_params(run_dir)
     slow, fast = (replay_master_controller(run_dir, with_overrides(params, 'master_controller', {'observer.gain': [g]}),

@@ -137,3 +137,27 @@ def test_the_observer_makes_the_mpc_offset_free():
     print('offset with / without observer [m]', with_obs, without)
     assert np.all(with_obs < 1e-4)
     assert np.all(without > 0.05)
+
+
+def test_safety_chain_shifted_plan_then_lqr_then_hover():
+    """MpcLoop with the real linear MPC: a solve over its time budget is not used; the previous plan's input for
+    the current interval is (shifted_plan) while the plan lasts (N dt = 1.9 s), then the LQR on the linear model,
+    and without one the hover command (level, the nominal mass's thrust). Every fallback is counted."""
+    from dob_control_ros.systems.multirotor.loops import LinearMpcAdapter, MpcLoop, OdometrySample, Reference
+    mpc = LinearMpc(MODEL)
+    adapter = LinearMpcAdapter(mpc)
+    ref = Reference('hover', [0.0, 0.0, 1.0], [0, 0, 0], 0.0, 0.0)
+    loop = MpcLoop(adapter, ref, 0.68, MODEL.g, 1.0, (0.0, 20.0), 1.5, 1.0, lqr=(mpc.lqr_gain(), adapter.targets))
+    s = lambda k, x=0.5: OdometrySample(k * 10_000_000, np.array([x, 0.0, 1.0]), np.zeros(3), 0.0, 0.0, 0.0)  # noqa: E731
+    first = loop.step(s(0), np.zeros(3))
+    assert first.fallback == 'none' and first.command[1] < 0          # 0.5 m ahead of the reference: pitch back
+    loop.budget_s = 0.0                                                # every solve is now too late
+    r = loop.step(s(25), np.zeros(3))                                  # 0.25 s later: the plan's step 2
+    assert r.fallback == 'shifted_plan' and np.allclose(r.u_model, first_plan := loop.last_plan[1][2])
+    r = loop.step(s(195), np.zeros(3))                                 # 1.95 s: the plan (19 x 0.1 s) is over
+    assert r.fallback == 'lqr' and r.command[1] < 0
+    loop.lqr = None
+    r = loop.step(s(300), np.zeros(3))
+    assert r.fallback == 'hover' and r.command[:3] == (0.0, 0.0, 0.0) and r.command[3] == pytest.approx(0.68 * MODEL.g)
+    assert loop.counts == {'none': 1, 'shifted_plan': 1, 'lqr': 1, 'hover': 1}
+    assert np.all(np.isfinite(first_plan))

@@ -113,7 +113,10 @@ def test_controller_answers_samples_hovers_on_bad_odometry_and_recovers(tmp_path
     (CONTROLLER, {'mpc.thrust_min': 20.0, 'mpc.thrust_max': 14.0}, ["'mpc.thrust_min'"]),
     (CONTROLLER, {'mpc.horizon': 0}, ["'mpc.horizon'"]),
     (PLANT, {'vehicle.inertia': [0.007, 0.007]}, ["'vehicle.inertia'"]),
-], ids=['q_d_zero', 'thrust_bounds', 'horizon0', 'inertia2'])
+    # 2 m at 3 rad/s asks for 18 m/s^2 of horizontal acceleration: beyond the 1.5 g thrust envelope
+    (CONTROLLER, {'reference.type': 'sinusoid', 'reference.amplitude': [2.0, 0.0, 0.0], 'reference.frequency': 3.0},
+     ["'reference.*'", 'beyond mpc.thrust_max']),
+], ids=['q_d_zero', 'thrust_bounds', 'horizon0', 'inertia2', 'reference_beyond_thrust'])
 def test_bad_parameters_exit_2_naming_the_parameter(module, params, names):
     argv = [sys.executable, '-m', module, '--ros-args']
     for k, v in params.items():

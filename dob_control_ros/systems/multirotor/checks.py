@@ -25,7 +25,8 @@ METRICS = loop_timing_names('control') + loop_timing_names('plant') + (
     'solve_time_p50_s', 'solve_time_p99_s', 'solve_time_max_s', 'iterations_max', 'input_rejections', 'input_rejection_fraction',
     'input_rejections_at_start', *(f'fallback_{k}' for k in FALLBACKS), 'fallback_fraction', 'd_hat_final_x',
     'd_hat_final_y', 'd_hat_final_z', 'force_true_x', 'force_true_y', 'force_true_z', 'mass_true',
-    'observer_replay_max_abs_diff', 'observer_replay_compared', 'observer_replay_error', 'observer')
+    'observer_replay_max_abs_diff', 'observer_replay_compared', 'observer_replay_error', 'observer', 'controller',
+    'horizon')
 
 
 def _parse(text):
@@ -62,7 +63,8 @@ def compute(run_dir, params, msgs, cfg):
     first_ok = next((i for i, (_, r) in enumerate(rows) if r.get('input_ok') == 'true'), len(rows))
     m = {'ticks': len(ok_rows), 'input_rejections_at_start': first_ok,
          'input_rejections': sum(1 for _, r in rows[first_ok:] if r.get('input_ok') != 'true'),
-         'observer': cp['observer.mode']}
+         'observer': cp['observer.mode'], 'controller': cp['controller.type'], 'horizon': (
+             cp['nonlinear.horizon'] if cp['controller.type'] == 'nonlinear' else cp['mpc.horizon'])}
     m['input_rejection_fraction'] = m['input_rejections'] / max(1, len(rows) - first_ok)
     if not ok_rows:
         raise ValueError('the controller never had a usable sample')
@@ -161,11 +163,12 @@ def suite_tables(reports, comparisons=None):
     if not rows:
         return ''
     out = ['Multirotor (seed 002): position error against the reference [m], after window_start_s', '',
-           '| run | observer | steady offset | x / y / z | tracking RMS | solve p50 / p99 [ms] | fallbacks | checks |',
-           '|---|---|---|---|---|---|---|---|']
+           '| run | MPC (N) | observer | steady offset | x / y / z | tracking RMS | solve p50 / p99 [ms] | fallbacks | '
+           'checks |', '|---|---|---|---|---|---|---|---|---|']
     for name, m, ok in rows:
         sp = [m.get('solve_time_p50_s'), m.get('solve_time_p99_s')]
-        out.append(f"| {name} | {m.get('observer')} | {_e(m.get('steady_offset_m'))} | "
+        out.append(f"| {name} | {m.get('controller')} ({m.get('horizon')}) | {m.get('observer')} | "
+                   f"{_e(m.get('steady_offset_m'))} | "
                    f"{_e(m.get('steady_offset_x'))} / {_e(m.get('steady_offset_y'))} / {_e(m.get('steady_offset_z'))} | "
                    f"{_e(m.get('tracking_rms_m'))} | "
                    + ' / '.join('-' if v is None else f'{1e3 * v:.2f}' for v in sp)

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dob_control_ros.models.multirotor import (body_angles, quat_to_rot, rot_to_euler_zyx, wrap_angle,
-                                               yaw_frame_angles)
+from dob_control_ros.models.multirotor import (body_angles, euler_zyx_to_rot, quat_to_rot, rot_to_euler_zyx,
+                                               wrap_angle, yaw_frame_angles)
 
 FALLBACKS = ('none', 'shifted_plan', 'lqr', 'hover')
 
@@ -112,6 +112,30 @@ class Reference:
         self.kind, self.c, self.A = kind, np.asarray(centre, float), np.asarray(amplitude, float)
         self.w, self.yaw = float(frequency), float(yaw)
 
+    def peak_acceleration(self):
+        """The largest |a| over the path [m/s^2] (horizontal, vertical), in closed form."""
+        w2, A = self.w * self.w, np.abs(self.A)
+        if self.kind == 'sinusoid':
+            return float(np.hypot(A[0], A[1]) * w2), float(A[2] * w2)
+        if self.kind == 'figure_eight':
+            t = np.linspace(0.0, 2 * math.pi / max(self.w, 1e-9), 2001)
+            _, _, a = self.at(t)
+            return float(np.max(np.hypot(a[:, 0], a[:, 1]))), 0.0
+        return 0.0, 0.0
+
+    def feasibility(self, g, thrust_max, tilt_max):
+        """(error, warning): error when the reference needs more mass-normalised thrust than thrust_max (the
+        vehicle cannot follow it: refused), warning when it needs more tilt than the controller's bound (it will be
+        followed with an error); '' when neither."""
+        a_xy, a_z = self.peak_acceleration()
+        need = math.hypot(a_xy, g + a_z)
+        tilt = math.atan2(a_xy, max(g - a_z, 1e-9))
+        error = (f'the reference needs {need:.2f} m/s^2 of thrust at its peak (|a| = {a_xy:.2f} horizontal, '
+                 f'{a_z:.2f} vertical), beyond mpc.thrust_max = {thrust_max:.2f}') if need > thrust_max else ''
+        warning = (f'the reference needs {math.degrees(tilt):.1f} deg of tilt at its peak, beyond the bound of '
+                   f'{math.degrees(tilt_max):.1f} deg: it will be followed with an error') if tilt > tilt_max else ''
+        return error, warning
+
     def at(self, t):
         t = np.atleast_1d(np.asarray(t, dtype=float))
         p = np.tile(self.c, (t.size, 1))
@@ -160,7 +184,7 @@ class MpcLoop:
         self.yaw_gain, self.yaw_rate_max = float(yaw_gain), float(yaw_rate_max)
         self.lqr = lqr                          # (K, targets function) of the linear model, or None
         self.start_ns = None
-        self.u_prev = np.array([0.0, 0.0, 0.0])
+        self.u_prev = mpc.neutral_input()
         self.last_plan = None                   # (stamp_ns, plan_u (N, 3)) of the last good solve
         self.counts = {k: 0 for k in FALLBACKS}
 
@@ -169,53 +193,60 @@ class MpcLoop:
         t = t0 + self.mpc.dt * np.arange(self.mpc.N + 1)
         return self.reference.at(t)
 
+    def yaw_rate(self, s):
+        """The yaw-rate command: yaw_gain x wrap(yaw_ref - yaw) (wrapped: a yaw near +-pi does not spin the
+        vehicle the long way round), bounded."""
+        return min(max(self.yaw_gain * wrap_angle(self.reference.yaw - s.psi), -self.yaw_rate_max), self.yaw_rate_max)
+
     def step(self, s: OdometrySample, d_hat) -> ControlResult:
         if self.start_ns is None:
             self.start_ns = s.stamp_ns
         d = np.zeros(3) if d_hat is None else np.asarray(d_hat, dtype=float)
         ref_p, ref_v, ref_a = self.reference_horizon(s.stamp_ns)
-        res = self.mpc.solve(s, d, ref_p, ref_v, ref_a, self.reference.yaw, self.u_prev)
-        fallback, u = 'none', None
+        res = self.mpc.solve(s, d, ref_p, ref_v, ref_a, self.reference.yaw, self.u_prev, self.yaw_rate(s))
+        fallback, u, frame = 'none', None, self.mpc.frame
         if res.success and res.solve_time_s <= self.budget_s:
             u = np.asarray(res.u0, dtype=float)
             self.last_plan = (s.stamp_ns, np.asarray(res.plan_u, dtype=float))
         else:
-            u, fallback = self._fallback(s, d, ref_p, ref_v, ref_a)
+            u, fallback, frame = self._fallback(s, d, ref_p, ref_v, ref_a)
         self.counts[fallback] += 1
-        self.u_prev = u if fallback != 'hover' else np.zeros(3)
+        self.u_prev = u if fallback != 'hover' and frame == self.mpc.frame else self.mpc.neutral_input()
         plan_p = res.plan_p if res.success else np.full((self.mpc.N + 1, 3), np.nan)
-        return ControlResult(s.stamp_ns, self.command(s, u, fallback), u, fallback, res.status, res.solve_time_s,
-                             res.iterations, np.array([*ref_p[0], self.reference.yaw]), plan_p)
+        return ControlResult(s.stamp_ns, self.command(s, u, fallback, frame), u, fallback, res.status,
+                             res.solve_time_s, res.iterations, np.array([*ref_p[0], self.reference.yaw]), plan_p)
 
     def _fallback(self, s, d, ref_p, ref_v, ref_a):
-        """The previous plan shifted to now while it lasts, else the LQR, else hover."""
+        """(u, fallback, frame): the previous plan shifted to now while it lasts, else the LQR on the linear model,
+        else hover."""
         if self.last_plan is not None:
             k = int((s.stamp_ns - self.last_plan[0]) * 1e-9 / self.mpc.dt)
             if 0 <= k < len(self.last_plan[1]):
-                return self.last_plan[1][k].copy(), 'shifted_plan'      # the plan's input for this interval
+                return self.last_plan[1][k].copy(), 'shifted_plan', self.mpc.frame   # the plan's input for now
         if self.lqr is not None:
             K, targets = self.lqr
             x_ss, u_ss = targets(ref_p[:1], ref_v[:1], ref_a[:1], d)
             u = u_ss[0] - K @ (s.model_state() - x_ss[0])
             if np.all(np.isfinite(u)):
-                return u, 'lqr'
-        return np.zeros(3), 'hover'
+                return u, 'lqr', 'yaw'
+        return np.zeros(3), 'hover', 'yaw'
 
-    def command(self, s, u, fallback):
-        """(roll_ref, pitch_ref, yaw_rate, thrust [N]): hover is level with the thrust that holds the nominal mass
-        (compensated for the tilt it is at); otherwise body angles from the yaw-frame ones and
-        T~ = (T + g) / (cos phi cos theta) (seed), thrust clipped to its limits."""
+    def command(self, s, u, fallback, frame='yaw'):
+        """(roll_ref, pitch_ref, yaw_rate, thrust [N]). frame 'yaw' (the linear model's input: yaw-frame angles and
+        the thrust deviation T): body angles by the seed's rotation and T~ = (T + g) / (cos phi cos theta) (seed);
+        frame 'body' (the NMPC's: body angles and the total mass-normalised thrust, its model has the full z axis):
+        as they are. Hover: level with the thrust that holds the nominal mass at the tilt it is at. Thrust clipped."""
         if fallback == 'hover':
             roll = pitch = 0.0
-            acc = self.g
+            thrust = self.mass * self.g / max(math.cos(s.phi) * math.cos(s.theta), 0.5)
+        elif frame == 'body':
+            roll, pitch, thrust = float(u[0]), float(u[1]), self.mass * float(u[2])
         else:
             roll, pitch = body_angles(float(u[0]), float(u[1]), s.psi)
-            acc = float(u[2]) + self.g
-        tilt = max(math.cos(s.phi) * math.cos(s.theta), 0.5)          # no blow-up beyond 60 deg
-        thrust = min(max(self.mass * acc / tilt, self.thrust_limits[0]), self.thrust_limits[1])
-        yaw_rate = min(max(self.yaw_gain * wrap_angle(self.reference.yaw - s.psi), -self.yaw_rate_max),
-                       self.yaw_rate_max)
-        return (roll, pitch, yaw_rate, thrust)
+            tilt = max(math.cos(s.phi) * math.cos(s.theta), 0.5)          # no blow-up beyond 60 deg
+            thrust = self.mass * (float(u[2]) + self.g) / tilt
+        thrust = min(max(thrust, self.thrust_limits[0]), self.thrust_limits[1])
+        return (roll, pitch, self.yaw_rate(s), thrust)
 
     def hover(self, s):
         """The safe command when the odometry is unusable: level, hover thrust, no yaw rate."""
@@ -237,7 +268,9 @@ class SolveResult:
 
 
 class LinearMpcAdapter:
-    """controllers/multirotor_lmpc.LinearMpc behind MpcLoop's solve(): targets from the reference and d_hat."""
+    """controllers/multirotor_lmpc.LinearMpc behind MpcLoop's solve(): targets from the reference and d_hat. Its
+    input is in the 'yaw' frame (yaw-rotated angles, thrust deviation)."""
+    frame = 'yaw'
 
     def __init__(self, lmpc):
         from dob_control_ros.controllers.multirotor_lmpc import reference_targets
@@ -247,7 +280,44 @@ class LinearMpcAdapter:
     def targets(self, ref_p, ref_v, ref_a, d):
         return self._targets(self.lmpc.model, ref_p, ref_v, ref_a, d)
 
-    def solve(self, s, d, ref_p, ref_v, ref_a, yaw_ref, u_prev):
+    @staticmethod
+    def neutral_input():
+        return np.zeros(3)
+
+    def solve(self, s, d, ref_p, ref_v, ref_a, yaw_ref, u_prev, yaw_rate):
         x_ss, u_ss = self.targets(ref_p, ref_v, ref_a, d)
         r = self.lmpc.solve(s.model_state(), d, x_ss, u_ss[:self.N], u_prev)
+        return SolveResult(r.u0, r.plan_u, r.plan_x[:, :3], r.solve_time_s, r.iterations, r.status, r.success)
+
+
+class NonlinearMpcAdapter:
+    """controllers/multirotor_nmpc.NonlinearMpc behind MpcLoop's solve(): x = [p, v, phi, theta, psi] of the sample,
+    the yaw rate the loop commands as the model's psi'. Its input is in the 'body' frame (body angles, total
+    mass-normalised thrust)."""
+    frame = 'body'
+
+    def __init__(self, nmpc):
+        self.nmpc = nmpc
+        self.N, self.dt = nmpc.N, nmpc.dt
+
+    def neutral_input(self):
+        return np.array([0.0, 0.0, self.nmpc.model.g])
+
+    def disturbance_in_own_model(self, s, d_linear, thrust):
+        """The observer's d is the residual of the linear model (x'' = g I_theta - drag v + d, ...), the NMPC's is the
+        residual of its own (x'' = z_axis T - g e_z - drag v + d): the same measured acceleration gives
+        d_nl = d_lin + a_lin(x) - a_nl(x, T) at the current state and thrust (exact in steady state; the vertical
+        terms agree). Without it a 20 % heavier vehicle (T = 1.2 g) tilts 1.2 times more per radian than the
+        linear d assumes, and the NMPC keeps a few cm of offset (measured 3.4 cm)."""
+        i_phi, i_theta = yaw_frame_angles(s.phi, s.theta, s.psi)
+        z = euler_zyx_to_rot(s.phi, s.theta, s.psi)[:, 2]
+        g = self.nmpc.model.g
+        a_lin = np.array([g * i_theta, -g * i_phi, thrust * z[2] - g])
+        a_nl = z * thrust - np.array([0.0, 0.0, g])
+        return np.asarray(d_linear, dtype=float) + a_lin - a_nl
+
+    def solve(self, s, d, ref_p, ref_v, ref_a, yaw_ref, u_prev, yaw_rate):
+        x0 = np.concatenate([s.p, s.v, [s.phi, s.theta, s.psi]])
+        d = self.disturbance_in_own_model(s, d, float(u_prev[2]))
+        r = self.nmpc.solve(x0, d, ref_p, ref_v, ref_a, yaw_rate, s.psi)
         return SolveResult(r.u0, r.plan_u, r.plan_x[:, :3], r.solve_time_s, r.iterations, r.status, r.success)

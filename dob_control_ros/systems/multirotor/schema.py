@@ -13,7 +13,7 @@ import numpy as np
 from dob_control_ros.params import Param, ParameterError
 from dob_control_ros.models.multirotor import GRAVITY, AttitudeModel, QuadrotorParams
 
-CONTROLLER_TYPES = ('linear',)
+CONTROLLER_TYPES = ('linear', 'nonlinear')
 REFERENCE_TYPES = ('hover', 'sinusoid', 'figure_eight')
 
 PLANT_PARAMS = [
@@ -67,7 +67,8 @@ def vehicle_from_params(p):
 
 # mpc_controller (controller node) and multirotor_observer (the observer alone, with the controller's section).
 MPC_PARAMS = [
-    Param('controller.type', 'linear', "'linear': the offset-free linear MPC (ProxSuite QP)", choices=CONTROLLER_TYPES),
+    Param('controller.type', 'linear', "'linear': the offset-free linear MPC (ProxSuite QP); 'nonlinear': the NMPC "
+          '(CasADi multiple shooting, Gauss-Newton SQP condensed onto ProxSuite)', choices=CONTROLLER_TYPES),
     Param('control_period', 0.01, 'controller period (one solve per odometry sample at most)', 's', 0.001, 1.0),
     Param('model.mass', 0.68, 'nominal mass (converts thrust: N = mass x (T + g) / (cos phi cos theta))', 'kg',
           0.01, 100.0),
@@ -88,10 +89,16 @@ MPC_PARAMS = [
     Param('mpc.thrust_min', 0.5 * GRAVITY, 'mass-normalised thrust lower bound (ACADO: g/2)', 'm/s^2', 0.0, 100.0),
     Param('mpc.thrust_max', 1.5 * GRAVITY, 'mass-normalised thrust upper bound (ACADO: 1.5 g)', 'm/s^2', 0.1, 100.0),
     Param('linear.formulation', 'condensed', 'QP form (same solution)', choices=('condensed', 'sparse')),
+    Param('nonlinear.horizon', 20, 'NMPC prediction steps N (the ACADO listing: 20)', '', 1, 200),
+    Param('nonlinear.q', [300.0, 300.0, 500.0, 10.0, 10.0, 30.0, 20.0, 20.0], 'NMPC weights on p, v, roll, pitch '
+          "(mav_control_rw's published NMPC set)", '', 0.0, 1e6, length=8),
+    Param('nonlinear.r', [50.0, 50.0, 1.0], 'NMPC weights on roll_ref, pitch_ref and the vertical acceleration '
+          '(ours)', '', 1e-9, 1e6, length=3),
     Param('nonlinear.tilt_max', math.radians(45.0), 'NMPC roll/pitch reference bound (ACADO: 45 deg)', 'rad',
           0.01, 1.5),
-    Param('nonlinear.sqp_iterations', 1, 'Gauss-Newton SQP iterations per tick (1 = real-time iteration)', '', 1, 50),
-    Param('nonlinear.yaw_weight', 10.0, 'NMPC weight on the (wrapped) yaw error', '', 0.0, 1e6),
+    Param('nonlinear.mode', 'rti', "'rti': one Gauss-Newton iteration per tick (real-time iteration); 'sqp': "
+          'iterate to convergence', choices=('rti', 'sqp')),
+    Param('nonlinear.max_iterations', 10, "SQP iterations at most ('sqp')", '', 1, 100),
     Param('solve_time_budget_s', 0.008, 'a solve longer than this is not used (the shifted plan is)', 's',
           1e-4, 1.0),
     Param('state_timeout_s', 0.1, 'odometry older than this: hover fallback (level, hover thrust)', 's',
@@ -155,9 +162,23 @@ def make_mpc_loop(p):
     except (ValueError, np.linalg.LinAlgError) as exc:
         raise ParameterError(f"parameter 'mpc.*': {exc}") from None
     adapter = LinearMpcAdapter(lmpc)
+    if p['controller.type'] == 'nonlinear':
+        from dob_control_ros.controllers.multirotor_nmpc import NonlinearMpc
+        from dob_control_ros.systems.multirotor.loops import NonlinearMpcAdapter
+        try:
+            nmpc = NonlinearMpc(model, p['mpc.dt'], p['nonlinear.horizon'], p['nonlinear.q'], p['nonlinear.r'],
+                                tilt_max=p['nonlinear.tilt_max'], thrust_min=p['mpc.thrust_min'],
+                                thrust_max=p['mpc.thrust_max'], mode=p['nonlinear.mode'],
+                                max_iterations=p['nonlinear.max_iterations'])
+        except ValueError as exc:
+            raise ParameterError(f"parameter 'nonlinear.*': {exc}") from None
+        solver = NonlinearMpcAdapter(nmpc)
+    else:
+        solver = adapter
     reference = Reference(p['reference.type'], p['reference.position'], p['reference.amplitude'],
                           p['reference.frequency'], p['reference.yaw'])
     mass = p['model.mass']
     # Command thrust [N]: the MPC's bound on T with the tilt compensation's largest factor (1 / 0.5, MpcLoop).
-    return MpcLoop(adapter, reference, mass, g, p['solve_time_budget_s'], (0.0, mass * p['mpc.thrust_max'] / 0.5),
+    # The LQR fallback is the linear model's, for both controllers.
+    return MpcLoop(solver, reference, mass, g, p['solve_time_budget_s'], (0.0, mass * p['mpc.thrust_max'] / 0.5),
                    p['yaw_gain'], p['yaw_rate_max'], lqr=(lmpc.lqr_gain(), adapter.targets))
