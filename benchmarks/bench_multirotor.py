@@ -3,7 +3,7 @@
 nonlinear quadrotor plant (models/multirotor.py: rigid body + attitude loop at 400 Hz), the observer at 100 Hz.
 
     .venv/bin/python benchmarks/bench_multirotor.py solvers   [--ticks 1500]
-    .venv/bin/python benchmarks/bench_multirotor.py horizons  [--seconds 12] [--plot out.png]
+    .venv/bin/python benchmarks/bench_multirotor.py horizons  [--seconds 12] [--plot out.png] [--reference aggressive]
 
 solvers: one closed-loop run per controller on the sinusoid under parameter uncertainty (scenario
 multirotor_sinusoid_*), every solve timed: the linear MPC condensed and sparse on ProxSuite, the same condensed
@@ -31,10 +31,16 @@ from dob_control_ros.systems.multirotor.schema import MPC_PARAMS, make_mpc_loop,
 NOMINAL_MASS = 0.68
 
 
+REFERENCES = {'sinusoid': {'reference.type': 'sinusoid', 'reference.amplitude': [1.0, 1.0, 0.0],
+                            'reference.frequency': 0.5},
+              'aggressive': {'reference.type': 'figure_eight', 'reference.amplitude': [2.0, 2.0, 0.0],
+                             'reference.frequency': 1.0}}
+REFERENCE = 'sinusoid'
+
+
 def params(**over):
     p = {q.name: q.default for q in MPC_PARAMS}
-    p.update({'reference.type': 'sinusoid', 'reference.amplitude': [1.0, 1.0, 0.0], 'reference.frequency': 0.5,
-              'solve_time_budget_s': 1.0})          # no time-outs here: every solve is used and timed
+    p.update({**REFERENCES[REFERENCE], 'solve_time_budget_s': 1.0})   # no time-outs: every solve used and timed
     p.update(over)
     return p
 
@@ -55,7 +61,7 @@ def closed_loop(p, seconds, record_qp=False):
         s = OdometrySample(k * 10_000_000, x[0:3].copy(), x[3:6].copy(), phi, theta, psi)
         d = obs.step(s, model_input(cmd, prev, NOMINAL_MASS, 9.8066) if cmd else None).d_hat
         if record_qp and lmpc is not None:
-            qps.append((s.model_state(), d.copy(), loop.u_prev.copy(), loop.reference_horizon(s.stamp_ns) if loop.start_ns
+            qps.append((s.model_state(), d.copy(), loop.u_prev.copy(), loop.reference_horizon(s.stamp_ns) if loop.start_ns is not None
                         else None))
         res = loop.step(s, d)
         times.append(res.solve_time_s)
@@ -84,7 +90,7 @@ def osqp_times(p, qps):
     solver = osqp.OSQP()
     solver.setup(sp.csc_matrix(np.triu(mpc.H)), np.zeros(N * 3), sp.eye(N * 3, format='csc'),
                  np.tile(mpc.u_min, N), np.tile(mpc.u_max, N), verbose=False, eps_abs=1e-6, eps_rel=1e-6,
-                 polishing=True)
+                 polishing=False)
     times = []
     for x0, d, u_prev, horizon in qps:
         if horizon is None:
@@ -104,7 +110,7 @@ def osqp_times(p, qps):
 
 
 def solvers(args):
-    print('closed loop, sinusoid 1 m at 0.5 rad/s, 20 % mass and -10 % thrust errors, 0.2 N wind; '
+    print(f'closed loop, reference {REFERENCE}, 20 % mass and -10 % thrust errors, 0.2 N wind; '
           f'{args.seconds} s at 100 Hz')
     print(f"{'controller':<34} {'tracking RMS [m]':>17}   solve p50 / p99 / max [ms]")
     base = None
@@ -153,7 +159,11 @@ def main():
     ap.add_argument('what', choices=('solvers', 'horizons'))
     ap.add_argument('--seconds', type=float, default=12.0)
     ap.add_argument('--plot')
+    ap.add_argument('--reference', choices=sorted(REFERENCES), default='sinusoid',
+                    help="sinusoid 1 m at 0.5 rad/s, or 'aggressive': the figure-eight of 2 m at 1 rad/s")
     args = ap.parse_args()
+    global REFERENCE
+    REFERENCE = args.reference
     solvers(args) if args.what == 'solvers' else horizons(args)
 
 

@@ -5,6 +5,8 @@ scenario_runner:
   ros__parameters:
     base: multirotor_track_base.yaml
     description: "quadrotor aggressive figure-eight (2 m, 1.0 rad/s), linear MPC + observer"
+    checks:
+      max_tracking_rms_m: 0.14   # measured 0.0683 m (one 20 s suite run on this VM), limit 2x
 mpc_controller:
   ros__parameters:
     controller: {type: linear}

@@ -5,6 +5,10 @@ scenario_runner:
   ros__parameters:
     base: multirotor_track_base.yaml
     description: "quadrotor aggressive figure-eight (2 m, 1.0 rad/s), nonlinear MPC + observer"
+    checks:
+      max_tracking_rms_m: 0.03   # measured 0.0152 m (one 20 s suite run on this VM), limit 2x
+    compare:
+      vs_linear_mpc: {baseline: multirotor_aggressive_lmpc, metric: tracking_rms_m, min_ratio: 2.0}   # measured 4.5x
 mpc_controller:
   ros__parameters:
     controller: {type: nonlinear}

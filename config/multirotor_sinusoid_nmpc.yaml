@@ -3,6 +3,10 @@ scenario_runner:
   ros__parameters:
     base: multirotor_track_base.yaml
     description: "quadrotor sinusoid 1 m at 0.5 rad/s, nonlinear MPC, observer embedded, 20 % mass and -10 % thrust errors"
+    checks:
+      max_tracking_rms_m: 0.0012   # measured 0.0006241 m (one 20 s suite run on this VM), limit 2x
+    compare:
+      vs_no_observer: {baseline: multirotor_sinusoid_nmpc_nodob, metric: tracking_rms_m, min_ratio: 110.0}   # measured 220x, limit 1/2
 mpc_controller:
   ros__parameters:
     controller: {type: nonlinear}

@@ -3,6 +3,9 @@ scenario_runner:
   ros__parameters:
     base: multirotor_track_base.yaml
     description: "quadrotor sinusoid 1 m at 0.5 rad/s, nonlinear MPC, observer none, 20 % mass and -10 % thrust errors"
+    checks:
+      min_tracking_rms_m: 0.069   # measured 0.137 m (one 20 s suite run): the offset of the mass and thrust
+                                       # errors without the observer (z: 0.14-0.46 m), limit 1/2
 mpc_controller:
   ros__parameters:
     controller: {type: nonlinear}

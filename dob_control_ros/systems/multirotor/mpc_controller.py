@@ -44,7 +44,7 @@ class MpcController(DobNode):
         qos = reliable_qos(LATCHED_DEPTH, latched_history=True)
         self.pub_cmd = self.create_counted_publisher(JointState, iface.COMMAND, qos)
         self.pub_status = self.create_counted_publisher(DiagnosticArray, iface.STATUS, qos)
-        self.pub_plan = self.create_counted_publisher(Path, iface.PLAN, reliable_qos(10, latched_history=True))
+        self.pub_plan = self.create_counted_publisher(Path, iface.PLAN, qos)
         self.cmd_msg = JointState(name=list(iface.COMMAND_NAMES))
         self.create_subscription(Odometry, iface.ODOMETRY, self.on_odom, latest_only_qos())
         if self.mode == 'node':

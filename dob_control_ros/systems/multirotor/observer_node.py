@@ -18,8 +18,8 @@ from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
-from dob_control_ros.nodes.common import (DobNode, LoopStats, declare_parameters, key_values, monotonic_s,
-                                          reliable_qos, run_node, stamp_to_ns)
+from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, declare_parameters, key_values,
+                                          monotonic_s, reliable_qos, run_node, stamp_to_ns)
 from dob_control_ros.systems.multirotor import interface as iface
 from dob_control_ros.systems.multirotor.loops import model_input, odometry_sample
 from dob_control_ros.systems.multirotor.schema import MPC_PARAMS, attitude_model_from_params, make_observer_loop
@@ -36,9 +36,9 @@ class MultirotorObserverNode(DobNode):
         self.prev = None               # the last sample stepped
         self.rejected = {}
         self.stats = LoopStats(p['control_period'])
-        self.pub = self.create_counted_publisher(WrenchStamped, iface.FORCE_ESTIMATE, reliable_qos(10, latched_history=True))
-        self.pub_status = self.create_counted_publisher(DiagnosticArray, iface.OBSERVER_STATUS,
-                                                        reliable_qos(10, latched_history=True))
+        qos = reliable_qos(LATCHED_DEPTH, latched_history=True)
+        self.pub = self.create_counted_publisher(WrenchStamped, iface.FORCE_ESTIMATE, qos)
+        self.pub_status = self.create_counted_publisher(DiagnosticArray, iface.OBSERVER_STATUS, qos)
         self.msg = WrenchStamped()
         self.msg.header.frame_id = iface.WORLD_FRAME
         self.create_subscription(Odometry, iface.ODOMETRY, self.on_odom, reliable_qos(10))
