@@ -14,7 +14,6 @@ horizons: the horizon sweep N = 5..40 for both controllers on the same run: trac
 time p50, one table (and one plot with --plot): the seed's "performance saturates, computation grows".
 """
 import argparse
-import math
 import os
 import sys
 import time

@@ -132,16 +132,16 @@ def test_teleop_ndobs_as_their_own_nodes_give_the_embedded_commands(teleop_runs)
 def test_replay_reproduces_the_teleop_sides_and_scores_other_ndob_gains(teleop_runs):
     """python -m dob_control_ros.replay re-runs each teleoperation node through its loop object: exactly (0.0) on
     command, estimate and channel (every teleop run's checks assert it for both controllers, and for the observer
-    nodes where they ran). A 5x lower NDOB gain (L = 10 instead of
-    the seed's 50) scores worse against the lumped disturbance, a 4x higher one better: measured on the 30 s run
-    (master) 0.406 / 0.0306 against 0.136 N m recorded (3.0x worse, 4.4x better; slave alike); asserted 2x
-    each way."""
+    nodes where they ran). A what-if on the observer node of the 6 s node-mode run: a 5x lower NDOB gain (L = 10
+    instead of the seed's 50) scores worse against the lumped disturbance, a 4x higher one better: measured
+    (master) 1.0 / 0.079 against 0.349 N m recorded (2.9x worse, 4.4x better; on the 30 s run 0.406 / 0.0306
+    against 0.136); asserted 2x each way."""
     from dob_control_ros.replay import with_overrides
-    from dob_control_ros.systems.euler_lagrange.teleop_replay import replay_master_controller
-    run_dir = teleop_runs['teleop_ndob']['run_dir']
+    from dob_control_ros.systems.euler_lagrange.teleop_replay import replay_master_observer
+    run_dir = teleop_runs['teleop_ndob_observer_node']['run_dir']
     msgs, params = read_run(run_dir), load_params(run_dir)
-    slow, fast = (replay_master_controller(run_dir, with_overrides(params, 'master_controller', {'observer.gain': [g]}),
-                                           msgs, True) for g in (10.0, 200.0))
+    slow, fast = (replay_master_observer(run_dir, with_overrides(params, 'master_observer', {'observer.gain': [g]}),
+                                         msgs, True) for g in (10.0, 200.0))
     print('master NDOB estimation RMS: recorded', slow['estimation_rms_recorded'], 'L = 10',
           slow['estimation_rms_rerun'], 'L = 200', fast['estimation_rms_rerun'])
     assert slow['estimation_rms_recorded'] == fast['estimation_rms_recorded']

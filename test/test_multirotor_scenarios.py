@@ -28,3 +28,15 @@ def test_hover_with_the_observer_node_is_offset_free(runs):
     # thrust deviation T = 0.2 g balances it): measured -1.961 m/s^2
     assert m['d_hat_final_z'] == pytest.approx(-0.2 * 9.8066, rel=0.02)
     assert m['mass_true'] == pytest.approx(0.816)
+
+
+def test_replay_reruns_the_observer_node_and_refuses_the_controllers_missing_observer(runs):
+    """python -m dob_control_ros.replay --node multirotor_observer: the observer node re-run through its loop
+    object with the commands it integrated (/quad/observer/status): 2.2e-16 m/s^2 (the N <-> m/s^2 round trip of
+    the recorded force); the controller, which had no observer of its own in this run, is refused."""
+    from dob_control_ros.replay import ReplayUnavailable, replay
+    run_dir = runs['multirotor_hover_wind_mass_observer_node']['run_dir']
+    rep = replay(run_dir, 'multirotor_observer')
+    assert rep['max_abs_diff'] <= 1e-12 and rep['compared'] > 0.5 * DURATION_S / 0.01
+    with pytest.raises(ReplayUnavailable, match='observer.mode node'):
+        replay(run_dir, 'mpc_controller')

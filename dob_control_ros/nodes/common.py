@@ -34,6 +34,7 @@ EXIT_BAD_PARAMETER = 2
 # Printed on stdout once a node is constructed (parameters accepted, solver built): the runner
 # starts the next node only after it.
 READY_MARK = '[dob_control_ros] ready:'
+STOP_MARK = '[dob_control_ros] stopping:'      # printed once the loop has ended, before the clean-up (flush)
 # A plant with sim_duration_s prints this once its simulated time has reached it (the runner then ends the run).
 SIM_DONE_MARK = '[dob_control_ros] simulated duration reached:'
 
@@ -375,6 +376,8 @@ def run_node(node_class, args=None):
         # Nothing may interrupt the clean-up below.
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        # The loop has ended: the runner may stop the next node while this one flushes (runner/launch.py).
+        print(f'{STOP_MARK} {node.get_name() if node is not None else node_class.__name__}', flush=True)
         if node is not None:
             if hasattr(node, 'on_shutdown'):
                 code = node.on_shutdown() or code

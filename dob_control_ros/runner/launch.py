@@ -194,10 +194,21 @@ def supervise(run, quiet):
         print()
 
 
+STOP_LOOP_TIMEOUT_S = 5.0      # how long a node may take to end its loop after SIGINT before the next is stopped
+
+
 def stop_all(run):
     """Nodes in listed order (stop_order: reverse for scenarios that start the plants first and must stop
-    the controllers first), then the recorder."""
+    the controllers first), then the recorder. Each node gets SIGINT once the previous one's loop has ended
+    (its stopping line), not once it has exited: their clean-ups overlap. A node's flush waits up to 1 s per
+    publisher for readers that already left (the node stopped before it), which made the stops one after the
+    other take 1.2-1.7 s each (measured)."""
     ordered = run.procs[::-1] if run.runner.get('stop_order', 'same') == 'reverse' else run.procs
+    for p in ordered:
+        p.interrupt()
+        deadline = time.monotonic() + STOP_LOOP_TIMEOUT_S
+        while p.alive() and not p.stopping() and time.monotonic() < deadline:
+            time.sleep(0.01)
     run.exit_codes = {p.name: p.stop() for p in ordered}
     time.sleep(0.3)
     run.rec_code = run.recorder.stop() if run.recorder else None

@@ -5,7 +5,7 @@ import signal
 import subprocess
 from pathlib import Path
 
-from dob_control_ros.nodes.common import READY_MARK, SIM_DONE_MARK
+from dob_control_ros.nodes.common import READY_MARK, SIM_DONE_MARK, STOP_MARK
 
 
 def ros_env(domain_id=None):
@@ -35,6 +35,15 @@ class Proc:
     def ready(self):
         """The node printed its ready line (nodes/common.py run_node)."""
         return self._printed(READY_MARK)
+
+    def stopping(self):
+        """The node's loop has ended (it printed its stopping line; it may still be flushing)."""
+        return self._printed(STOP_MARK)
+
+    def interrupt(self):
+        """SIGINT once (a second one would cut the node's clean-up short)."""
+        if self.alive():
+            self.popen.send_signal(signal.SIGINT)
 
     def sim_done(self):
         """A plant with sim_duration_s printed that its simulated time reached it."""

@@ -31,4 +31,6 @@ SYSTEM = System(
                      'multirotor_mpc_controller': f'{_HERE}.mpc_controller:main',
                      'multirotor_observer': f'{_HERE}.observer_node:main'},
     suite_tables=f'{_HERE}.checks:suite_tables',
+    replays={'mpc_controller': f'{_HERE}.checks:replay_mpc_controller',
+             'multirotor_observer': f'{_HERE}.checks:replay_multirotor_observer'},
 )

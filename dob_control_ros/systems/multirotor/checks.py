@@ -174,3 +174,42 @@ def suite_tables(reports, comparisons=None):
                    + ' / '.join('-' if v is None else f'{1e3 * v:.2f}' for v in sp)
                    + f" | {_e(m.get('fallback_fraction'), 2)} | {ok} |")
     return '\n'.join(out) + '\n'
+
+
+class MultirotorReplayError(RuntimeError):
+    """The run cannot be re-run for that node."""
+
+
+def _replay(params, msgs, node, what_if):
+    """Re-run the observer of `node` (mpc_controller: its embedded one; multirotor_observer: the node, with its own
+    section, which the scenario shares from the controller's) over its recorded steps."""
+    ctrl = flat_params(params, 'mpc_controller', MPC_PARAMS)
+    mode = ctrl['observer.mode']
+    if mode == 'none':
+        raise MultirotorReplayError('this run had no observer (observer.mode none): nothing to re-run')
+    if node == 'multirotor_observer' and mode != 'node':
+        raise MultirotorReplayError('this run had no multirotor_observer node (observer.mode embedded): re-run --node '
+                                    'mpc_controller')
+    if node == 'mpc_controller' and mode == 'node':
+        raise MultirotorReplayError('this run used observer.mode node: re-run --node multirotor_observer (the '
+                                    'controller has no observer of its own; its MPC is not re-run: solves cut by a '
+                                    'wall-clock budget)')
+    own = flat_params(params, node, MPC_PARAMS)
+    out = observer_replay({**own, 'observer.mode': mode}, msgs, status_rows(msgs))
+    if out.get('observer_replay_error'):
+        raise MultirotorReplayError(out['observer_replay_error'])
+    rep = {'compared': out['observer_replay_compared'], 'max_abs_diff': out['observer_replay_max_abs_diff'],
+           'deterministic': True}
+    rep['summary'] = (f'{node} (observer {mode}; the MPC is not re-run): {rep["compared"]} estimates re-run, max '
+                      f'|recorded - re-run| = {rep["max_abs_diff"]:.3g} m/s^2' +
+                      (' with the changed parameters (no ground truth of d in the nominal model is recorded: the '
+                       'difference is the what-if)' if what_if else ' (deterministic: 0 expected)'))
+    return rep
+
+
+def replay_mpc_controller(run_dir, params, msgs, what_if):
+    return _replay(params, msgs, 'mpc_controller', what_if)
+
+
+def replay_multirotor_observer(run_dir, params, msgs, what_if):
+    return _replay(params, msgs, 'multirotor_observer', what_if)

@@ -187,6 +187,7 @@ class MpcLoop:
         self.u_prev = mpc.neutral_input()
         self.last_plan = None                   # (stamp_ns, plan_u (N, 3)) of the last good solve
         self.counts = {k: 0 for k in FALLBACKS}
+        self.warning = ''                       # about the reference, set by its builder (schema.make_mpc_loop)
 
     def reference_horizon(self, stamp_ns):
         t0 = (stamp_ns - self.start_ns) * 1e-9

@@ -50,6 +50,8 @@ class MpcController(DobNode):
         if self.mode == 'node':
             self.create_subscription(WrenchStamped, iface.FORCE_ESTIMATE, self.on_estimate, reliable_qos(10))
         self.timer = self.create_timer(p['control_period'], self.watchdog)
+        if self.loop.warning:
+            self.get_logger().warn(self.loop.warning)
         self.get_logger().info(f"{p['controller.type']} MPC up: N = {self.loop.mpc.N} x {self.loop.mpc.dt} s, "
                                f"observer {self.mode}, reference {p['reference.type']}")
 

@@ -147,7 +147,8 @@ def make_observer_loop(p):
 
 
 def make_mpc_loop(p):
-    """The controller loop of an MPC_PARAMS set."""
+    """The controller loop of an MPC_PARAMS set. A reference beyond the thrust envelope is refused
+    (ParameterError); one beyond the tilt bound is accepted with loop.warning set (the node logs it)."""
     from dob_control_ros.controllers.multirotor_lmpc import LinearMpc
     from dob_control_ros.systems.multirotor.loops import LinearMpcAdapter, MpcLoop, Reference
     model = attitude_model_from_params(p)
@@ -177,8 +178,14 @@ def make_mpc_loop(p):
         solver = adapter
     reference = Reference(p['reference.type'], p['reference.position'], p['reference.amplitude'],
                           p['reference.frequency'], p['reference.yaw'])
+    error, warning = reference.feasibility(g, p['mpc.thrust_max'], p['nonlinear.tilt_max'] if
+                                           p['controller.type'] == 'nonlinear' else p['mpc.tilt_max'])
+    if error:
+        raise ParameterError(f"parameters 'reference.*': {error}")
     mass = p['model.mass']
     # Command thrust [N]: the MPC's bound on T with the tilt compensation's largest factor (1 / 0.5, MpcLoop).
     # The LQR fallback is the linear model's, for both controllers.
-    return MpcLoop(solver, reference, mass, g, p['solve_time_budget_s'], (0.0, mass * p['mpc.thrust_max'] / 0.5),
+    loop = MpcLoop(solver, reference, mass, g, p['solve_time_budget_s'], (0.0, mass * p['mpc.thrust_max'] / 0.5),
                    p['yaw_gain'], p['yaw_rate_max'], lqr=(lmpc.lqr_gain(), adapter.targets))
+    loop.warning = warning
+    return loop
