@@ -125,3 +125,28 @@ def test_bad_parameters_exit_2_naming_the_parameter(module, params, names):
     assert r.returncode == 2, (r.stdout, r.stderr)
     for name in names:
         assert name in r.stderr, (name, r.stderr)
+
+
+def test_plant_odometry_noise_and_delay(tmp_path):
+    """odometry.delay_steps = 5 at 100 Hz: each sample arrives ~50 ms after its stamp (measured 51.6 ms median in
+    two runs: 50 ms of delay plus the transport); position noise 0.01 m: the held start position scatters with
+    that standard deviation (measured 0.0094 and 0.0095 over 200 samples). Asserted 45-80 ms and 0.007-0.013 m."""
+    import numpy as np
+    domain = unique_domain_id()
+    probe = Probe(domain)
+    arrivals = []
+    probe.node.create_subscription(Odometry, iface.ODOMETRY, lambda m: arrivals.append(
+        (probe.node.get_clock().now().nanoseconds, m)), 100)
+    plant = NodeProcess(PLANT, domain, params={'odometry.delay_steps': 5, 'odometry.position_noise_std': 0.01},
+                        log_dir=tmp_path)
+    try:
+        assert probe.spin_until(lambda: len(arrivals) > 300, 30.0)
+    finally:
+        code = plant.stop()
+        probe.close()
+    assert code == 0
+    recent = arrivals[-200:]
+    age = np.median([(t - (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)) * 1e-9 for t, m in recent])
+    assert 0.045 <= age <= 0.08, age                      # 5 steps of 10 ms, plus the transport
+    z = np.array([m.pose.pose.position.z for _, m in recent])
+    assert abs(np.mean(z) - 1.0) < 0.005 and 0.007 < np.std(z) < 0.013     # not armed: held at 1 m
