@@ -35,6 +35,8 @@ EXIT_BAD_PARAMETER = 2
 # starts the next node only after it.
 READY_MARK = '[dob_control_ros] ready:'
 STOP_MARK = '[dob_control_ros] stopping:'      # printed once the loop has ended, before the clean-up (flush)
+# Printed after the ready mark: the topics the node publishes (JSON list), for the runner's recorder wait.
+PUBLISHES_MARK = '[dob_control_ros] publishes:'
 # A plant with sim_duration_s prints this once its simulated time has reached it (the runner then ends the run).
 SIM_DONE_MARK = '[dob_control_ros] simulated duration reached:'
 
@@ -362,6 +364,7 @@ def run_node(node_class, args=None):
         if hasattr(node, 'activate'):
             node.activate()
         print(f'{READY_MARK} {node.get_name()}', flush=True)
+        print(f'{PUBLISHES_MARK} {json.dumps(sorted(getattr(node, "published", {})))}', flush=True)
         if hasattr(node, 'run'):
             node.run(executor, stop)
         else:

@@ -195,6 +195,25 @@ def supervise(run, quiet):
 
 
 STOP_LOOP_TIMEOUT_S = 5.0      # how long a node may take to end its loop after SIGINT before the next is stopped
+RECORDER_CATCH_UP_S = 10.0     # how long the stop waits for the recorder to subscribe to every recorded topic
+
+
+def wait_for_recorder(run, timeout=RECORDER_CATCH_UP_S):
+    """Before the first node stops: wait until the recorder has subscribed to every recorded topic a node
+    publishes. A run stopped early (Ctrl-C, a failure) can end before the recorder has discovered the last
+    node's topics; its publishers' history reaches the recorder once it subscribes, but not after they exited
+    (measured: a Ctrl-C 3 s after the last node started lost its 287 messages). Returns the topics still
+    missing (reported as dropped if they had messages)."""
+    if run.recorder is None or not run.recorder.alive():
+        return set()
+    deadline = time.monotonic() + timeout
+    while True:
+        wanted = {t for p in run.procs if p.alive() for t in p.published_topics()}
+        wanted = {t for t in wanted if t in run.topics} if run.topics else wanted
+        missing = wanted - run.recorder.subscribed_topics()
+        if not missing or time.monotonic() >= deadline:
+            return missing
+        time.sleep(0.05)
 
 
 def stop_all(run):
@@ -204,6 +223,9 @@ def stop_all(run):
     publisher for readers that already left (the node stopped before it), which made the stops one after the
     other take 1.2-1.7 s each (measured)."""
     ordered = run.procs[::-1] if run.runner.get('stop_order', 'same') == 'reverse' else run.procs
+    missing = wait_for_recorder(run)
+    if missing:
+        run.say(f'  the recorder never subscribed to {sorted(missing)} within {RECORDER_CATCH_UP_S:g} s')
     for p in ordered:
         p.interrupt()
         deadline = time.monotonic() + STOP_LOOP_TIMEOUT_S

@@ -1,11 +1,12 @@
 """Child node processes: the environment they run in, start, readiness, logs, stop."""
 import json
 import os
+import re
 import signal
 import subprocess
 from pathlib import Path
 
-from dob_control_ros.nodes.common import READY_MARK, SIM_DONE_MARK, STOP_MARK
+from dob_control_ros.nodes.common import PUBLISHES_MARK, READY_MARK, SIM_DONE_MARK, STOP_MARK
 
 
 def ros_env(domain_id=None):
@@ -48,6 +49,23 @@ class Proc:
     def sim_done(self):
         """A plant with sim_duration_s printed that its simulated time reached it."""
         return self._printed(SIM_DONE_MARK)
+
+    def published_topics(self):
+        """The topics the node said it publishes (its publishes line), or [] before it printed it."""
+        try:
+            for line in Path(self.log_path).read_text().splitlines():
+                if line.startswith(PUBLISHES_MARK):
+                    return json.loads(line[len(PUBLISHES_MARK):])
+        except (OSError, ValueError):
+            pass
+        return []
+
+    def subscribed_topics(self):
+        """The recorder's subscriptions so far (its "subscribed to '<topic>'" log lines)."""
+        try:
+            return set(re.findall(r"subscribed to '([^']+)'", Path(self.log_path).read_text()))
+        except OSError:
+            return set()
 
     def _printed(self, mark):
         try:
