@@ -16,24 +16,15 @@ avoided and tested (test_multirotor_observer.py): the innovation sign, the sign 
 yaw crossing +-pi does not jump).
 """
 import numpy as np
-from scipy.linalg import solve_discrete_are
 
 from dob_control_ros.models.multirotor import discretise, linear_position_model
+from dob_control_ros.observers.offset_free import augmented_model, steady_state_kalman_gain
 
 
 def augmented(A, B, Bd):
     """(A_a, B_a, C_a) of z = [x; d] with the disturbance as a random walk and y = x."""
     n, k = A.shape[0], Bd.shape[1]
-    A_a = np.block([[A, Bd], [np.zeros((k, n)), np.eye(k)]])
-    B_a = np.vstack([B, np.zeros((k, B.shape[1]))])
-    C_a = np.hstack([np.eye(n), np.zeros((n, k))])
-    return A_a, B_a, C_a
-
-
-def steady_state_kalman_gain(A_a, C_a, Q, R):
-    """K = P C^T (C P C^T + R)^-1 with P the a-priori steady-state covariance (DARE of the dual system)."""
-    P = solve_discrete_are(A_a.T, C_a.T, Q, R)
-    return P @ C_a.T @ np.linalg.inv(C_a @ P @ C_a.T + R)
+    return augmented_model(A, B, np.eye(n), Bd, np.zeros((n, k)))
 
 
 class AugmentedStateObserver:
