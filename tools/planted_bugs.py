@@ -72,6 +72,27 @@ BUGS = {
         'dob_control_ros/controllers/teleop.py', 'meas = mx @ xdd + nx - f_h - f_applied',
         'meas = mx @ xdd + nx + f_h - f_applied',
         ['test/test_el_observers.py::test_teleop_ndob_69_70_estimate_the_disturbance_with_operator_and_environment_forces']),
+    # seed 004
+    'flexarm_terminal_cost_halved': (
+        'dob_control_ros/controllers/flexible_arm_mpc.py', '        Qbar[-n:, -n:] = self.P\n',
+        '        Qbar[-n:, -n:] = 0.5 * self.P\n',
+        ['test/test_flexible_arm_mpc.py::test_closed_loop_step_keeps_the_constraints_is_recursively_feasible_and_its_cost_decreases']),
+    'flexarm_target_ignores_the_disturbance': (
+        'dob_control_ros/controllers/flexible_arm_mpc.py', 'self.qp.update(g=g, b=self.B_d @ d)',
+        'self.qp.update(g=g, b=0.0 * (self.B_d @ d))',
+        ['test/test_flexible_arm_mpc.py::test_target_selection_is_the_steady_state_and_falls_back_to_the_nearest_admissible_one']),
+    'flexarm_motor2_reaction_missing': (
+        'dob_control_ros/models/flexible_arm.py', 'G_u = np.array([[1, 0], [0, -1], [0, 1], [0, 0]], dtype=float)',
+        'G_u = np.array([[1, 0], [0, 0], [0, 1], [0, 0]], dtype=float)',
+        ['test/test_flexible_arm_model.py::test_input_matrix_is_the_seeds_and_the_model_matches_the_equations_of_motion']),
+    'flexarm_load_on_the_hubs': (
+        'dob_control_ros/models/flexible_arm.py', 'G_d = np.array([[0, 0], [1, 0], [0, 0], [0, 1]], dtype=float)',
+        'G_d = np.array([[1, 0], [0, 0], [0, 1], [0, 0]], dtype=float)',
+        ['test/test_flexible_arm_model.py::test_input_matrix_is_the_seeds_and_the_model_matches_the_equations_of_motion']),
+    'flexarm_deflection_bound_doubled': (
+        'dob_control_ros/systems/flexible_arm/schema.py', 'upper = np.array([dm, np.inf, am, r1, dm, np.inf, am, r2])',
+        'upper = np.array([2 * dm, np.inf, am, r1, 2 * dm, np.inf, am, r2])',
+        ['test/test_flexible_arm_mpc.py::test_lqr_baseline_breaks_the_deflection_bound_the_mpc_keeps']),
 }
 
 

@@ -71,7 +71,8 @@ class OffsetFreeObserver:
                 warnings.simplefilter('ignore', UserWarning)
                 L = place_poles(self.A_a.T, self.C_a.T, poles).gain_matrix.T
             got = np.sort_complex(np.linalg.eigvals(self.A_a - L @ self.C_a))
-            if np.max(np.abs(got - np.sort_complex(poles.astype(complex)))) > 1e-6:
+            # 1e-3: the placement of ten close poles through two outputs is ill-conditioned (radius 0.3: 1e-4 off)
+            if np.max(np.abs(got - np.sort_complex(poles.astype(complex)))) > 1e-3 or np.max(np.abs(got)) >= 1.0:
                 raise ValueError(f'pole placement at radius {pole_radius:g} failed (got |poles| up to '
                                  f'{np.max(np.abs(got)):.4g})')
             self.L = L

@@ -1,0 +1,133 @@
+"""Seed 004's controllers: the LQR baseline, the terminal-set MPC (eqs. 13-15 with the corrections of
+controllers/flexible_arm_mpc.py), the output-admissible terminal set, the target selection (eq. 21). Numbers
+from the scenario defaults (config/flexarm_base.yaml) unless a test says otherwise."""
+import numpy as np
+import pytest
+
+from dob_control_ros.controllers.flexible_arm_mpc import (LinearConstraints, TargetSelector, TerminalSetMpc,
+                                                          decrease_terms, dlqr, saturate, shortest_feasible_horizon,
+                                                          terminal_set_invariant)
+from dob_control_ros.models.flexible_arm import OUTPUT_MATRIX, LinearPlant, load_for_deflection
+from dob_control_ros.systems.flexible_arm.schema import (CONTROLLER_PARAMS, arm_from_params, constraints_from_params,
+                                                         model_matrices)
+
+P0 = {p.name: p.default for p in CONTROLLER_PARAMS}
+A, B, BL = model_matrices(P0)
+Q, R = np.diag(P0['mpc.q']), np.diag(P0['mpc.r'])
+C = constraints_from_params(P0)
+Y_R = np.array(P0['reference.joint_angles'])
+
+
+@pytest.fixture(scope='module')
+def target():
+    x_r, u_r, status, _, err = TargetSelector(A, B, OUTPUT_MATRIX, BL, C).solve(Y_R, np.zeros(2))
+    assert status == 'solved' and err < 1e-9
+    return x_r, u_r
+
+
+@pytest.fixture(scope='module')
+def mpc(target):
+    return TerminalSetMpc(A, B, Q, R, P0['mpc.horizon'], C, design_target=target, extra_steps=2)
+
+
+def test_the_seeds_r_zero_is_refused():
+    with pytest.raises(ValueError, match='R must be positive definite'):
+        dlqr(A, B, Q, np.zeros((2, 2)))
+
+
+def test_terminal_cost_without_the_half_meets_the_decrease_condition_25_and_with_it_does_not():
+    K, P = dlqr(A, B, Q, R)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        x = rng.normal(size=8)
+        dv, ml = decrease_terms(A, B, K, P, Q, R, x)
+        assert dv == pytest.approx(ml, rel=1e-7)                  # equality under u = -K x (the DARE)
+        dv_half, _ = decrease_terms(A, B, K, P, Q, R, x, terminal_scale=0.5)
+        assert dv_half > ml + 0.4 * abs(ml)                       # -l/2 > -l: the seed's 1/2 breaks eq. 25
+
+
+def test_terminal_set_is_inside_x_maps_into_u_and_is_invariant(mpc, target):
+    worst_x, worst_u, worst_inv = terminal_set_invariant(mpc.terminal, *target)
+    assert worst_x <= 1e-7 and worst_u <= 1e-7 and worst_inv <= 1e-7
+    assert mpc.k_star == 19            # measured determinedness index at 0.02 s (rows: 20 x 18)
+    # a target under the seed's load (eq. 28): the same rows, shifted levels, still admissible and invariant
+    d = load_for_deflection(arm_from_params(P0, 'model'), (0.001, 0.001))
+    x_r, u_r, _, _, _ = TargetSelector(A, B, OUTPUT_MATRIX, BL, C).solve(Y_R, d)
+    assert max(terminal_set_invariant(mpc.terminal, x_r, u_r)) <= 1e-7
+
+
+def test_mpc_is_the_lqr_where_no_constraint_binds(mpc, target):
+    x_r, u_r = target
+    x = x_r + np.array([1e-4, 0, -2e-3, 1e-3, -1e-4, 0, 1e-3, 0])
+    sol = mpc.solve(x, x_r, u_r)
+    assert sol.success
+    np.testing.assert_allclose(sol.u0, u_r - mpc.K @ (x - x_r), atol=1e-6)
+
+
+def test_closed_loop_step_keeps_the_constraints_is_recursively_feasible_and_its_cost_decreases(mpc, target):
+    x_r, u_r = target
+    p = arm_from_params(P0, 'model')
+    plant = LinearPlant(p, 0.02)                 # the model itself at the samples: the nominal case
+    costs, stage = [], []
+    for _ in range(150):
+        x = plant.x.copy()
+        sol = mpc.solve(x, x_r, u_r)
+        assert sol.success, sol.status
+        assert C.state_ok(x, 1e-7) and C.input_ok(sol.u0, 1e-7)
+        e, du = x - x_r, sol.u0 - u_r
+        costs.append(sol.cost)
+        stage.append(e @ Q @ e + du @ R @ du)
+        plant.step(sol.u0)
+    costs, stage = np.array(costs), np.array(stage)
+    # V_N(x+) - V_N(x) <= -l(x, u): measured worst 1.6e-6 of V_N(0) (solver tolerance); limit 1e-4
+    assert np.max(costs[1:] - costs[:-1] + stage[:-1]) <= 1e-4 * costs[0]
+    assert np.max(np.abs(plant.x[[2, 6]] - Y_R)) < 1e-3
+
+
+def test_lqr_baseline_breaks_the_deflection_bound_the_mpc_keeps(mpc, target):
+    x_r, u_r = target
+    p = arm_from_params(P0, 'model')
+    worst = {}
+    for kind in ('lqr', 'mpc'):
+        plant = LinearPlant(p, 0.02)
+        dmax = 0.0
+        for _ in range(100):
+            x = plant.x.copy()
+            u = mpc.lqr_input(x, x_r, u_r) if kind == 'lqr' else mpc.solve(x, x_r, u_r).u0
+            plant.step(u)
+            dmax = max(dmax, float(np.max(np.abs(plant.x[[0, 4]]))))
+        worst[kind] = dmax
+    bound = P0['constraints.deflection_max']
+    assert worst['mpc'] <= bound + 1e-7
+    assert worst['lqr'] > 2.0 * bound                  # measured 0.105 rad vs 0.0349
+
+
+def test_shortest_feasible_horizon_for_the_step(target):
+    """Measured with the exact LP: N = 10 at 0.02 s (0.2 s); the seed reports 11 at 0.1 s for its bounds."""
+    assert shortest_feasible_horizon(A, B, Q, R, C, np.zeros(8), *target, max_horizon=40) == 10
+    mpc9 = TerminalSetMpc(A, B, Q, R, 9, C, design_target=target)
+    assert not mpc9.feasible(np.zeros(8), *target)
+    sol = mpc9.solve(np.zeros(8), *target)
+    assert not sol.success and sol.status != 'solved'
+
+
+def test_target_selection_is_the_steady_state_and_falls_back_to_the_nearest_admissible_one(target):
+    sel = TargetSelector(A, B, OUTPUT_MATRIX, BL, C)
+    assert np.linalg.matrix_rank(sel.square_system()) == 10            # no plant zero at z = 1
+    d = np.array([0.02, -0.01])
+    x_r, u_r, status, _, err = sel.solve(Y_R, d)
+    exact = np.linalg.solve(sel.square_system(), np.concatenate([BL @ d, Y_R]))
+    assert status == 'solved' and err < 1e-8
+    np.testing.assert_allclose(np.concatenate([x_r, u_r]), exact, atol=1e-7)
+    # a reference outside the workspace set (tip pi > 5 pi / 6): the nearest admissible steady state
+    x_r, u_r, status, _, err = sel.solve(np.array([np.pi / 2, np.pi / 2]), np.zeros(2))
+    assert status == 'solved' and C.state_ok(x_r, 1e-6)
+    assert err == pytest.approx(np.pi / 2 - 5 * np.pi / 12, abs=1e-4)     # each joint short by (pi - 5 pi/6) / 2
+
+
+def test_saturate_and_constraint_rows():
+    c = LinearConstraints.build([-1, -np.inf], [1, np.inf], [2.0, 3.0])
+    assert c.F.shape == (2, 2)
+    np.testing.assert_array_equal(saturate(np.array([5.0, -5.0]), c), [2.0, -3.0])
+    with pytest.raises(ValueError, match='input bound'):
+        LinearConstraints.build([-1], [1], [0.0])
