@@ -13,8 +13,10 @@ scenario_runner:
     # Thresholds: each from the runs measured on this 2-core VM (2 suite runs of 20 s and 4 test runs of 12 s
     # per scenario, README), with the margin stated; a scenario file adds its own tracking and estimation limits.
     checks:
-      window_start_s: 8.0                 # metrics from 8 s to the controller's last command: the start-up
-                                          # transient from 1 m behind took up to 7 s (noise runs), 4-5 s otherwise
+      window_start_s: 6.0                 # metrics from 6 s after the controller's first tick with all inputs to
+                                          # its last command: the start-up transient from 1 m behind took up to 7 s
+                                          # after the first odometry (noise runs), 4-5 s otherwise, with that
+                                          # first tick 1.5-2 s after the plant's start when the limits were measured
       max_constraint_violations: 0        # executed command inside |v|/a + |w|/b <= 1 (+1e-6)
       min_input_set_max: 0.999            # ... and on its boundary when the error asks for it (the start-up
                                           # transient saturates the input: measured 1.0 in every run)

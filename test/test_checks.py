@@ -166,7 +166,7 @@ def yaw_of(msg):
 
 # ----------------------------------------------------------------------------- synthetic run
 def make_run(run_dir, kind='dob1', checks_cfg=None, true_stamp_shift_ns=0,
-             publish_estimates=True, perturb=None):
+             publish_estimates=True, perturb=None, leader_start_ns=None, wait_ticks=0):
     """A run whose metrics are known by construction; returns the ground truth dict.
 
     The estimates are produced by running the observer with the controller's documented
@@ -184,6 +184,8 @@ def make_run(run_dir, kind='dob1', checks_cfg=None, true_stamp_shift_ns=0,
     lead = lambda tt: (0.5 * tt, 0.2 * tt)  # noqa: E731
     ln = np.arange(T0 - 20_000_000, odom_ns[-1] + 20_000_001, 10_000_000, dtype=np.int64)
     for s in ln:
+        if leader_start_ns is not None and s < leader_start_ns:
+            continue
         tt = (s - T0) * 1e-9
         msgs.append((wi.LEADER_ODOM, int(s) + 500_000, odom_msg(int(s), *lead(tt), 0.38, 0.5)))
     offsets = np.where(t >= w0, 0.3, 0.1)
@@ -220,7 +222,7 @@ def make_run(run_dir, kind='dob1', checks_cfg=None, true_stamp_shift_ns=0,
             d_hat[k] = float(obs.estimate(xi))
             previous = (d_hat[k] if kind == 'dob1' else
                         obs.estimate_state(xi) if kind == 'dob2' else None)
-        ok = k not in NONE_TICKS
+        ok = k not in NONE_TICKS and k >= wait_ticks
         if not ok:
             cmd = (0.0, 0.0)
         else:
@@ -232,7 +234,8 @@ def make_run(run_dir, kind='dob1', checks_cfg=None, true_stamp_shift_ns=0,
         if perturb and perturb[0] == 'status' and k == perturb[1]:
             rec += perturb[2]
         values = {'tick': k, 'input_ok': 'true' if ok else 'false',
-                  'input_error': '' if ok else 'stale', 'observer_event': event,
+                  'input_error': '' if ok else ('leader_missing' if k < wait_ticks else 'stale'),
+                  'observer_event': event,
                   'observer_dt': repr(dt), 'odom_stamp_ns': int(odom_ns[k]),
                   'd_hat': repr(rec), 'u_tilde_v': repr(cmd[0] + rec), 'u_tilde_w': repr(cmd[1]),
                   'cmd_v': repr(cmd[0]), 'cmd_w': repr(cmd[1]), 'solve_time_s': repr(solve[k]),
@@ -308,10 +311,22 @@ def test_absolute_window_start_wins_over_the_fraction(tmp_path):
     0.3 m after, so a window from 1 s mixes both)."""
     truth = make_run(tmp_path / 'w', 'dob1', checks_cfg={'window_start_fraction': 0.5, 'window_start_s': 1.0})
     m = wmr_checks.compute_wmr_metrics(tmp_path / 'w')
-    assert m['window_start_s'] == 1.0
-    inside = truth['offsets'][truth['t'] >= 1.0]
+    assert m['window_start_s'] == pytest.approx(1.002, abs=1e-9)     # from the first good tick's status (+2 ms)
+    inside = truth['offsets'][truth['t'] >= 1.002]
     assert 0 < np.sum(inside == 0.1) < inside.size
     assert m['tracking_rms_m'] == pytest.approx(math.sqrt(np.mean(inside ** 2)), abs=1e-9)
+
+
+def test_window_start_counts_from_the_first_tick_with_all_inputs(tmp_path):
+    """A controller that hears the leader late (DDS discovery on a slow start) moves the window with it: the robot
+    cannot follow a leader before that, and counting from the first odometry put the start-up transient into the
+    window."""
+    make_run(tmp_path / 'w', 'dob1', checks_cfg={'window_start_s': 1.0}, leader_start_ns=T0 + 600_000_000,
+             wait_ticks=12)
+    m = wmr_checks.compute_wmr_metrics(tmp_path / 'w')
+    # the first good tick answers odometry sample 12 (0.6 s), its status stamped 2 ms later
+    assert m['input_rejections_at_start'] == 12
+    assert m['window_start_s'] == pytest.approx(1.0 + 12 * DT_NS * 1e-9 + 0.002, abs=1e-9)
 
 
 def test_estimation_known_error(dob1_run):

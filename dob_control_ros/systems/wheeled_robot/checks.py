@@ -43,8 +43,12 @@ def _compute(params, msgs):
     settings = checks_config(params)
     frac = _float(settings.get('window_start_fraction', DEFAULT_WINDOW_START_FRACTION),
                   DEFAULT_WINDOW_START_FRACTION)
-    # window_start_s (absolute, from the first odometry) wins over the fraction: the same window start at any
-    # run length, so a short test run and a long suite run are scored alike after the same transient.
+    # window_start_s (seconds after the controller's first tick with all its inputs: the robot cannot follow a
+    # leader it has not heard from) wins over the fraction: the same window start at any run length and any
+    # start-up delay, so a short test run and a long suite run are scored alike after the same transient.
+    # (Counted from the first odometry, a controller that first heard the leader 4-6 s after the plant started,
+    # DDS discovery on a loaded start, had the transient in the window: 4 of 12 WMR runs failed their tracking
+    # limit by 2-12x in one fresh-clone test run.)
     start_s = _float(settings.get('window_start_s', math.nan))
     control_period = get_path(ctrl, 'control_period')
     step_period = get_path(plant, 'step_period')
@@ -66,7 +70,9 @@ def _compute(params, msgs):
         t_rel = (odom_ns - t0).astype(float) * 1e-9
         end_ns = min(int(odom_ns.max()), max(cmd_ns)) if cmd_ns else int(odom_ns.max())
         duration = max(0.0, (end_ns - t0) * 1e-9)
-        w0 = start_s if math.isfinite(start_s) else frac * duration
+        first_ok = [s for s, v in sort_by_tick(status_dicts(msgs.get(wi.MPC_STATUS, []))) if _truthy(v.get('input_ok'))]
+        follow0 = max(0.0, (first_ok[0] - t0) * 1e-9) if first_ok else 0.0
+        w0 = follow0 + start_s if math.isfinite(start_s) else frac * duration
     else:
         t0, t_rel, duration, w0 = None, np.zeros(0), None, None
     m['duration_s'] = duration
