@@ -131,3 +131,22 @@ def test_saturate_and_constraint_rows():
     np.testing.assert_array_equal(saturate(np.array([5.0, -5.0]), c), [2.0, -3.0])
     with pytest.raises(ValueError, match='input bound'):
         LinearConstraints.build([-1], [1], [0.0])
+
+
+def test_controller_loop_falls_back_to_the_saturated_baseline_when_the_qp_fails():
+    """A state from which the MPC has no solution (the deflection far beyond its bound): the loop answers with the
+    LQR on the same state, saturated, and counts the fallback; an unusable input gets the LQR on the last usable
+    state (zero torque before any)."""
+    from dob_control_ros.systems.flexible_arm.schema import make_controller_loop
+    loop = make_controller_loop({**P0, 'controller.type': 'state_mpc'})
+    u, why = loop.safe()
+    assert why == 'zero' and np.array_equal(u, np.zeros(2))
+    x = np.zeros(8)
+    x[0] = 0.5                                           # 0.5 rad of link-1 deflection: bound 0.0349
+    r = loop.tick(x)
+    assert r.fallback == 'lqr' and r.status != 'solved'
+    x_r, u_r = loop.target
+    np.testing.assert_allclose(r.command, saturate(u_r - loop.mpc.K @ (x - x_r), C), atol=0)
+    assert np.all(np.abs(r.command) <= 100.0) and loop.counts['lqr'] == 1
+    u, why = loop.safe()
+    assert why == 'last_state_lqr' and np.array_equal(u, r.command)
