@@ -64,6 +64,26 @@ def sorted_by_stamp(items):
     return sorted(((stamp_ns(m), m) for _, m in items), key=lambda p: p[0])
 
 
+def parse_value(text):
+    """A DiagnosticStatus value: int (stamps: a float would lose their nanoseconds), else float, else the string."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def key_value_rows(msgs, topic, strings=()):
+    """[(receive time ns, {key: value})] of a DiagnosticArray topic, one row per DiagnosticStatus, values parsed
+    with parse_value except the keys in ``strings`` (words such as a reason 'nan', never numbers)."""
+    out = []
+    for lt, m in msgs.get(topic, []):
+        for st in m.status:
+            out.append((lt, {kv.key: kv.value if kv.key in strings else parse_value(kv.value) for kv in st.values}))
+    return out
+
+
 def topic_metric_name(topic):
     return 'message_count_' + topic.lstrip('/').replace('/', '_')
 

@@ -10,8 +10,9 @@ Per sample k (stamp t_k, lockstep): the true state x_k (/flex/state), the comman
 * The Lyapunov decrease (seed eq. 25, its Fig. 4) along the closed loop, with the controller's own P, Q, R
   (recomputed from the run's parameters) and the recorded x_k, u_k: V_f(x_k+1) - V_f(x_k) against
   -l(x_k, u_k) in deviation coordinates about the tick's target, reported as the fraction of samples where it
-  holds, overall (the seed's Fig. 4) and in the terminal set X_f (where Assumption 2.14(a) asks for it); and for the MPCs the value function's decrease V_N(x_k+1) - V_N(x_k) +
-  l(x_k, u_k) <= 0 (the recorded optimal costs: the closed loop's actual Lyapunov function).
+  holds, overall (the seed's Fig. 4) and in the terminal set X_f (where Assumption 2.14(a) asks for it); and
+  for the MPCs the value function's decrease V_N(x_k+1) - V_N(x_k) + l(x_k, u_k) <= 0 (the recorded optimal
+  costs: the closed loop's actual Lyapunov function).
 * Steady offset (|mean(y - y_r)| over the last steady_window_s), ringing (std and peak-to-peak of the true
   angles about their mean after window_start_s), the load estimate's convergence time (after which
   |d_hat - d| stays within d_band of |d|).
@@ -23,14 +24,14 @@ import math
 
 import numpy as np
 
-from dob_control_ros.evaluation.metrics import finite_or_none as _f, message_counts, stamp_ns
+from dob_control_ros.evaluation.metrics import finite_or_none as _f, key_value_rows, message_counts, stamp_ns
 from dob_control_ros.evaluation.params import flat_params
 from dob_control_ros.evaluation.report import fmt_sig as _e, runs_of_kind, verdict_cell
 from dob_control_ros.systems.flexible_arm import interface as iface
 from dob_control_ros.systems.flexible_arm.loops import (FALLBACKS, estimate_sample, measurement_sample,
                                                         state_sample)
 from dob_control_ros.systems.flexible_arm.schema import (CONTROLLER_PARAMS, PLANT_PARAMS, constraints_from_params,
-                                                         make_controller_loop, make_observer_loop)
+                                                         make_controller_loop, make_observer_loop, make_plant_loop)
 
 METRICS = (
     'samples', 'duration_s', 'control_period_s', 'settling_steps', 'settling_time_s', 'settled', 'overshoot_pct_1',
@@ -46,27 +47,14 @@ METRICS = (
     'observer_replay_max_abs_diff', 'observer_replay_compared', 'controller', 'horizon', 'message_count_*')
 
 
-def _parse(text):
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text
-
-
 # words, never numbers (an input error 'nan' is a reason, not a value)
-STRING_KEYS = {'input_ok', 'input_error', 'controller', 'fallback', 'status', 'target_status', 'x_r', 'u_r', 'event',
-               'why'}
+STRING_KEYS = ('input_ok', 'input_error', 'controller', 'fallback', 'status', 'target_status', 'x_r', 'u_r', 'event',
+               'why')
 
 
 def status_rows(msgs, topic=iface.STATUS):
     """[{key: value}] of a status topic, values parsed (numbers, except STRING_KEYS), in recorded order."""
-    out = []
-    for _, m in msgs.get(topic, []):
-        for st in m.status:
-            out.append({kv.key: kv.value if kv.key in STRING_KEYS else _parse(kv.value) for kv in st.values})
-    return out
+    return [row for _, row in key_value_rows(msgs, topic, STRING_KEYS)]
 
 
 def _vec(text):
@@ -121,9 +109,9 @@ def compute(run_dir, params, msgs, cfg):
     m['deflection_max_1'], m['deflection_max_2'] = (float(v) for v in np.max(np.abs(X[:, [0, 4]]), axis=0))
     by_stamp = {int(r['sample_stamp_ns']): r for r in rows}
     ok_rows = [by_stamp[s] for s in stamps if s in by_stamp and by_stamp[s].get('input_ok') == 'true']
-    loop = make_controller_loop(cp)
-    m.update(_lyapunov(cp, loop.mpc, X, U, [by_stamp.get(s) for s in stamps]))
-    m.update(_intersample(pp, X, U, c))
+    loop = make_controller_loop(cp)        # its MPC's P, Q, R and X_f for eq. 25; then, untouched, the re-run's
+    m.update(_lyapunov(loop.mpc, X, U, [by_stamp.get(s) for s in stamps]))
+    m.update(_intersample(pp, stamps, X, U, c))
     ws = float(cfg.get('steady_window_s', 1.0))
     w0 = float(cfg.get('window_start_s', 3.0))
     steady = t >= t[-1] - ws
@@ -135,7 +123,8 @@ def compute(run_dir, params, msgs, cfg):
         m['ringing_std_rad'] = float(np.max(np.std(dev, axis=0)))
         m['ringing_p2p_rad'] = float(np.max(np.ptp(dev, axis=0)))
     m['load_1'], m['load_2'] = (float(v) for v in load[-1])
-    m.update(_disturbance(msgs, cp, stamps, load, t, float(cfg.get('d_band', 0.1))))
+    d_hat = _estimates(msgs, cp)
+    m.update(_disturbance(d_hat, cp, stamps, load, t, float(cfg.get('d_band', 0.1))))
     solve = np.array([r['solve_time_s'] for r in ok_rows if isinstance(r.get('solve_time_s'), float)])
     if solve.size:
         m.update({'solve_time_p50_s': float(np.median(solve)), 'solve_time_p99_s': float(np.percentile(solve, 99)),
@@ -157,12 +146,11 @@ def compute(run_dir, params, msgs, cfg):
             comp += 1
             mism += int(not np.allclose(np.asarray(meas[b].effort, float), np.clip(commands[a], -lim, lim), atol=0, rtol=0))
     m.update({'applied_mismatch': mism, 'applied_compared': comp})
-    m.update(controller_replay(cp, msgs))
+    m.update(controller_replay(cp, msgs, loop))
     m.update(observer_replay(cp, msgs))
     m['message_counts'] = counts = message_counts(msgs)
     for topic_name, cnt in counts.items():
         m['message_count_' + topic_name.lstrip('/').replace('/', '_')] = cnt
-    d_hat = _estimates(msgs, cp)
     series = {'kind': 'flexible_arm', 't': t, 'x': X, 'u': U, 'y_r': y_r, 'load': load, 'dt': dt,
               'meas': np.array([list(meas[s].position) if s in meas else [np.nan, np.nan] for s in stamps]),
               'd_hat': np.array([d_hat.get(s, [np.nan, np.nan])[:2] for s in stamps]) if d_hat else None,
@@ -170,30 +158,19 @@ def compute(run_dir, params, msgs, cfg):
     return {k: (_f(v) if isinstance(v, float) else v) for k, v in m.items()}, series
 
 
-def _intersample(pp, X, U, c):
-    """The deflections and state rows between the samples: each recorded x_k propagated exactly over the
-    plant's substeps with the recorded command (the plant's own physics; the load as the plant applied it)."""
-    from dob_control_ros.models.flexible_arm import continuous_model, discretise, load_for_deflection
-    from dob_control_ros.systems.flexible_arm.schema import arm_from_params
-    arm = arm_from_params(pp, 'arm')
-    A, B, BL = continuous_model(arm)
-    Ad, Bd, Bld = discretise(A, B, pp['substep_s'], BL)
-    n = int(round(pp['control_period'] / pp['substep_s']))
-    d = load_for_deflection(arm, pp['load.deflection'])
-    lim = np.asarray(pp['torque_limit'], dtype=float)
+def _intersample(pp, stamps, X, U, c):
+    """The deflections and state rows between the samples: each recorded x_k propagated over period k with its
+    recorded command by the plant's own loop (loops.PlantLoop.propagate: its substeps, clipping and load)."""
+    plant = make_plant_loop(pp)
     worst_defl, worst_row = 0.0, 0.0
-    for k in range(len(X) - 1):
-        x = X[k].copy()
-        u = np.clip(U[k], -lim, lim)
-        dk = d if k * pp['control_period'] >= pp['load.start_s'] - 1e-12 else np.zeros(2)
-        for _ in range(n):
-            x = Ad @ x + Bd @ u + Bld @ dk
-            worst_defl = max(worst_defl, float(np.max(np.abs(x[[0, 4]]))))
-            worst_row = max(worst_row, float(np.max(c.F @ x - c.e)))
+    for i in range(len(X) - 1):
+        states = plant.propagate(X[i], int(round(stamps[i] / plant.period_ns)), U[i])
+        worst_defl = max(worst_defl, float(np.max(np.abs(states[:, [0, 4]]))))
+        worst_row = max(worst_row, float(np.max(states @ c.F.T - c.e)))
     return {'deflection_max_intersample': worst_defl, 'state_constraint_excess_intersample': max(0.0, worst_row)}
 
 
-def _lyapunov(cp, mpc, X, U, rows):
+def _lyapunov(mpc, X, U, rows):
     """Eq. 25 along the loop with the controller's P, Q, R about each tick's target; in the terminal set X_f
     (where the seed's Assumption 2.14(a) asks for it) and everywhere (its Fig. 4)."""
     Q, R, P = mpc.Q, mpc.R, mpc.P
@@ -243,10 +220,10 @@ def _estimates(msgs, cp):
     return out
 
 
-def _disturbance(msgs, cp, stamps, load, t, band):
+def _disturbance(est, cp, stamps, load, t, band):
+    """Final error and convergence time of the recorded load estimates est {stamp: d_hat}."""
     if cp['controller.type'] != 'output_mpc' or cp['observer.disturbance_model'] != 'load':
         return {}
-    est = _estimates(msgs, cp)
     idx = [i for i, s in enumerate(stamps) if s in est]
     if not idx:
         return {}
@@ -261,9 +238,10 @@ def _disturbance(msgs, cp, stamps, load, t, band):
     return out
 
 
-def controller_replay(cp, msgs):
-    """Re-run the controller loop on its recorded inputs (every answered sample, in order)."""
-    loop = make_controller_loop(cp)
+def controller_replay(cp, msgs, loop=None):
+    """Re-run the controller loop (a fresh one, or ``loop`` if it has not ticked yet) on its recorded inputs
+    (every answered sample, in order)."""
+    loop = make_controller_loop(cp) if loop is None else loop
     kind = cp['controller.type']
     n_z = 8 + (2 if cp['observer.disturbance_model'] == 'load' else 0)
     topic = iface.ESTIMATE if kind == 'output_mpc' else iface.STATE
@@ -326,17 +304,20 @@ class FlexibleArmReplayError(RuntimeError):
     """The run cannot be re-run for that node."""
 
 
+def _replay_report(node, out, prefix, what, unit, what_if):
+    if not out[f'{prefix}_compared']:
+        raise FlexibleArmReplayError('no answered samples in the bag')
+    rep = {'compared': out[f'{prefix}_compared'], 'max_abs_diff': out[f'{prefix}_max_abs_diff'], 'deterministic': True}
+    rep['summary'] = (f"{node}: {rep['compared']} {what} re-run, max |recorded - re-run| = {rep['max_abs_diff']:.3g}"
+                      f"{unit}" + (' with the changed parameters (the what-if)' if what_if else
+                                   ' (deterministic: 0 expected)'))
+    return rep
+
+
 def replay_controller(run_dir, params, msgs, what_if):
     cp = flat_params(params, 'flexible_arm_controller', CONTROLLER_PARAMS)
-    out = controller_replay(cp, msgs)
-    if not out['controller_replay_compared']:
-        raise FlexibleArmReplayError('no answered samples in the bag')
-    rep = {'compared': out['controller_replay_compared'], 'max_abs_diff': out['controller_replay_max_abs_diff'],
-           'deterministic': True}
-    rep['summary'] = (f"flexible_arm_controller ({cp['controller.type']}): {rep['compared']} ticks re-run, max "
-                      f"|recorded - re-run| command = {rep['max_abs_diff']:.3g} N m" +
-                      (' with the changed parameters (the what-if)' if what_if else ' (deterministic: 0 expected)'))
-    return rep
+    return _replay_report(f"flexible_arm_controller ({cp['controller.type']})", controller_replay(cp, msgs),
+                          'controller_replay', 'ticks', ' N m (command)', what_if)
 
 
 def replay_observer(run_dir, params, msgs, what_if):
@@ -345,9 +326,4 @@ def replay_observer(run_dir, params, msgs, what_if):
     if not out['observer_replay_compared']:
         raise FlexibleArmReplayError('this run had no flexible_arm_observer estimates (controller.type is not '
                                      'output_mpc)')
-    rep = {'compared': out['observer_replay_compared'], 'max_abs_diff': out['observer_replay_max_abs_diff'],
-           'deterministic': True}
-    rep['summary'] = (f"flexible_arm_observer: {rep['compared']} estimates re-run, max |recorded - re-run| = "
-                      f"{rep['max_abs_diff']:.3g}" +
-                      (' with the changed parameters (the what-if)' if what_if else ' (deterministic: 0 expected)'))
-    return rep
+    return _replay_report('flexible_arm_observer', out, 'observer_replay', 'estimates', '', what_if)

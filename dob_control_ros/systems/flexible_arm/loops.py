@@ -59,8 +59,23 @@ class PlantLoop:
         self.k = 0
         self.u_applied = np.zeros(2)
 
+    def load_at(self, k):
+        return self.load if k * self.period >= self.load_start_s - 1e-12 else np.zeros(2)
+
     def load_now(self):
-        return self.load if self.k * self.period >= self.load_start_s - 1e-12 else np.zeros(2)
+        return self.load_at(self.k)
+
+    def propagate(self, x, k, tau):
+        """The states at the substeps of period k from x with tau (clipped at the actuator limit) and the load as
+        applied then: what advance() steps through, and what the offline checks look at between the samples."""
+        u = np.clip(np.asarray(tau, dtype=float), -self.limit, self.limit)
+        load = self.load_at(k)
+        p = self.plant
+        out = np.empty((self.substeps, len(x)))
+        for i in range(self.substeps):
+            x = p.Ad @ x + p.Bd @ u + p.Bld @ load
+            out[i] = x
+        return out
 
     def sample(self):
         """The sample of the current time (call once per period: it draws the noise)."""
@@ -74,11 +89,8 @@ class PlantLoop:
         """Apply tau (clipped at the actuator limit) over the period; returns whether it was clipped."""
         tau = np.asarray(tau, dtype=float)
         clipped = bool(np.any(np.abs(tau) > self.limit))
-        u = np.clip(tau, -self.limit, self.limit)
-        load = self.load_now()
-        for _ in range(self.substeps):
-            self.plant.step(u, load)
-        self.u_applied = u
+        self.plant.x = self.propagate(self.plant.x, self.k, tau)[-1].copy()
+        self.u_applied = np.clip(tau, -self.limit, self.limit)
         self.k += 1
         return clipped
 

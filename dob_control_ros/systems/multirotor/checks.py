@@ -12,7 +12,7 @@ compared with what was recorded (deterministic: 0.0 expected)."""
 import numpy as np
 
 from dob_control_ros.evaluation.metrics import finite_or_none as _f, loop_timing, loop_timing_names, message_counts
-from dob_control_ros.evaluation.metrics import stamp_ns
+from dob_control_ros.evaluation.metrics import key_value_rows, stamp_ns
 from dob_control_ros.evaluation.params import flat_params
 from dob_control_ros.evaluation.report import fmt_sig as _e, runs_of_kind, verdict_cell
 from dob_control_ros.systems.multirotor import interface as iface
@@ -29,27 +29,10 @@ METRICS = loop_timing_names('control') + loop_timing_names('plant') + (
     'horizon')
 
 
-def _parse(text):
-    """int (stamps: a float would lose their nanoseconds), else float, else the string."""
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text
-
-
 def status_rows(msgs, topic=iface.STATUS):
     """[(receive time ns, {key: value})] of a status topic (default /quad/controller/status), values parsed (ints,
     floats, strings)."""
-    out = []
-    for lt, m in msgs.get(topic, []):
-        for st in m.status:
-            row = {}
-            for kv in st.values:
-                row[kv.key] = _parse(kv.value)
-            out.append((lt, row))
-    return out
+    return key_value_rows(msgs, topic)
 
 
 def compute(run_dir, params, msgs, cfg):
