@@ -59,6 +59,7 @@ def _compute(params, msgs):
     m = {'observer_type': observer_type, 'window_start_fraction': frac}
     series = {'control_period': control_period, 'a': a, 'b': b}
 
+    statuses = sort_by_tick(status_dicts(msgs.get(wi.MPC_STATUS, [])))    # per tick: (stamp, values)
     # ---- time base: /robot/odom stamps
     odom = _sorted_by_stamp(msgs.get(wi.ROBOT_ODOM, []))
     odom_ns = np.array([s for s, _ in odom], dtype=np.int64)
@@ -70,7 +71,7 @@ def _compute(params, msgs):
         t_rel = (odom_ns - t0).astype(float) * 1e-9
         end_ns = min(int(odom_ns.max()), max(cmd_ns)) if cmd_ns else int(odom_ns.max())
         duration = max(0.0, (end_ns - t0) * 1e-9)
-        first_ok = [s for s, v in sort_by_tick(status_dicts(msgs.get(wi.MPC_STATUS, []))) if _truthy(v.get('input_ok'))]
+        first_ok = [s for s, v in statuses if _truthy(v.get('input_ok'))]
         follow0 = max(0.0, (first_ok[0] - t0) * 1e-9) if first_ok else 0.0
         w0 = follow0 + start_s if math.isfinite(start_s) else frac * duration
     else:
@@ -177,7 +178,6 @@ def _compute(params, msgs):
         m['input_set_max'] = None
 
     # ---- per-tick MPC status
-    statuses = sort_by_tick(status_dicts(msgs.get(wi.MPC_STATUS, [])))
     vals = [v for _, v in statuses]
     ok = np.array([_truthy(v.get('input_ok')) for v in vals], dtype=bool)
     solve = np.array([_float(v.get('solve_time_s')) for v in vals])
