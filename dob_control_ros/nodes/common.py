@@ -195,6 +195,20 @@ def observer_controller_health(stats, rejected, input_state, saturated, input_la
     return DiagnosticStatus.OK, 'ok', s
 
 
+def fallback_controller_health(stats, rejected, fallbacks, input_state, input_label, safe_label, warn_on):
+    """/diagnostics of a controller with a fallback chain (the MPC controllers): ERROR while its input is
+    unusable (it sends ``safe_label`` then), WARN once a fallback named in ``warn_on`` was taken, else OK."""
+    s = stats.summary()
+    s.update({f'rejected_{k}': v for k, v in rejected.items()})
+    s.update({f'fallback_{k}': v for k, v in fallbacks.items()})
+    s['input'] = input_state
+    if input_state not in ('ok', 'waiting'):
+        return DiagnosticStatus.ERROR, f'{input_label} {input_state}: {safe_label}', s
+    if any(fallbacks.get(k) for k in warn_on):
+        return DiagnosticStatus.WARN, 'fell back (see fallback_*)', s
+    return DiagnosticStatus.OK, 'ok', s
+
+
 def percentiles_ms(samples):
     s = np.asarray([x for x in samples if math.isfinite(x)])
     if s.size == 0:

@@ -12,7 +12,8 @@ zero torque before any), logged and counted; a failed MPC solve with the baselin
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import JointState
 
-from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, declare_parameters, key_values,
+from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, declare_parameters,
+                                          fallback_controller_health, key_values,
                                           monotonic_s, ns_to_stamp, reliable_qos, run_node)
 from dob_control_ros.systems.flexible_arm import interface as iface
 from dob_control_ros.systems.flexible_arm.loops import estimate_sample, state_sample
@@ -100,15 +101,8 @@ class FlexibleArmController(DobNode):
         self.pub_status(msg)
 
     def health(self):
-        s = self.stats.summary()
-        s.update({f'rejected_{k}': v for k, v in self.rejected.items()})
-        s.update({f'fallback_{k}': v for k, v in self.loop.counts.items()})
-        s['input'] = self.input_state
-        if self.input_state not in ('ok', 'waiting'):
-            return DiagnosticStatus.ERROR, f'input {self.input_state}: safe output', s
-        if any(v for k, v in self.loop.counts.items() if k != 'none'):
-            return DiagnosticStatus.WARN, 'fell back (see fallback_*)', s
-        return DiagnosticStatus.OK, 'ok', s
+        return fallback_controller_health(self.stats, self.rejected, self.loop.counts, self.input_state, 'input',
+                                          'safe output', [k for k in self.loop.counts if k != 'none'])
 
 
 def main(args=None):

@@ -16,8 +16,8 @@ from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import JointState
 
 from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, declare_parameters,
-                                          key_values, latest_only_qos, monotonic_s, ns_to_stamp, reliable_qos,
-                                          run_node, stamp_to_ns)
+                                          fallback_controller_health, key_values, latest_only_qos, monotonic_s,
+                                          ns_to_stamp, reliable_qos, run_node, stamp_to_ns)
 from dob_control_ros.systems.multirotor import interface as iface
 from dob_control_ros.systems.multirotor.loops import model_input, odometry_sample
 from dob_control_ros.systems.multirotor.schema import MPC_PARAMS, make_mpc_loop, make_observer_loop
@@ -163,15 +163,8 @@ class MpcController(DobNode):
         self.pub_plan(path)
 
     def health(self):
-        s = self.stats.summary()
-        s.update({f'rejected_{k}': v for k, v in self.rejected.items()})
-        s.update({f'fallback_{k}': v for k, v in self.loop.counts.items()})
-        s['input'] = self.input_state
-        if self.input_state not in ('ok', 'waiting'):
-            return DiagnosticStatus.ERROR, f'odometry {self.input_state}: hover', s
-        if self.loop.counts['lqr'] or self.loop.counts['hover']:
-            return DiagnosticStatus.WARN, 'MPC fell back (see fallback_*)', s
-        return DiagnosticStatus.OK, 'ok', s
+        return fallback_controller_health(self.stats, self.rejected, self.loop.counts, self.input_state, 'odometry',
+                                          'hover', ('lqr', 'hover'))
 
 
 def main(args=None):
