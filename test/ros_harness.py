@@ -41,6 +41,15 @@ def ros_arg_value(v):
     return str(v)
 
 
+def run_node_to_exit(module, params, extra_args=(), timeout=60):
+    """Run a node that must refuse to start (bad parameters) in a domain of its own; its CompletedProcess."""
+    argv = [sys.executable, '-m', module, '--ros-args', *extra_args]
+    for k, v in params.items():
+        argv += ['-p', f'{k}:={ros_arg_value(v)}']
+    return subprocess.run(argv, capture_output=True, text=True, env=node_env(unique_domain_id()), cwd=str(ROOT),
+                          timeout=timeout)
+
+
 class NodeProcess:
     def __init__(self, module, domain_id, params=None, params_files=(), log_dir=None):
         argv = [sys.executable, '-m', module, '--ros-args']

@@ -6,8 +6,6 @@ message on stderr naming the parameter."""
 import json
 import math
 import signal
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -18,7 +16,7 @@ from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ros_harness import ROOT, node_env, ros_arg_value, unique_domain_id
+from ros_harness import ROOT, run_node_to_exit
 from test_el_nodes import ElNode, feed_until, quiet_probe, statuses
 from dob_control_ros.systems.euler_lagrange import interface as iface
 from dob_control_ros.systems.euler_lagrange.schema import PLANT_PARAMS, make_model
@@ -580,11 +578,7 @@ def test_plant_contact_force_and_breaking(plant_rig):
      ["'contact.*'", 'normal must be a finite non-zero']),
 ], ids=['kp0', 'kp_negative', 'enr_lower>upper', 'lp_size', 'urdf_missing', 'contact_frame', 'contact_normal0'])
 def test_arm_bad_parameters_exit_2_naming_the_parameter(module, name, params, expect):
-    argv = [sys.executable, '-m', module, '--ros-args', '-r', f'__node:={name}', '--params-file', str(BASE)]
-    for k, v in params.items():
-        argv += ['-p', f'{k}:={ros_arg_value(v)}']
-    r = subprocess.run(argv, capture_output=True, text=True, env=node_env(unique_domain_id()), cwd=str(ROOT),
-                       timeout=60)
+    r = run_node_to_exit(module, params, ('-r', f'__node:={name}', '--params-file', str(BASE)))
     assert r.returncode == 2, (r.stdout, r.stderr)
     assert 'refusing to start' in r.stderr
     for s in expect:

@@ -18,7 +18,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from ros_harness import ROOT, NodeProcess, Probe, node_env, ros_arg_value, unique_domain_id
+from ros_harness import ROOT, NodeProcess, Probe, node_env, ros_arg_value, run_node_to_exit, unique_domain_id
 from dob_control_ros.systems.euler_lagrange import interface as iface
 from dob_control_ros.models.el import PhantomOmniModel
 from dob_control_ros.nodes.common import READY_MARK, ns_to_stamp, stamp_to_ns
@@ -381,12 +381,8 @@ def test_plant_brakes_rejects_bad_commands_and_times_out(tmp_path):
         'q0_size', 'teleop_phantom', 'teleop_kv0', 'teleop_node_timer', 'teleop_observer_timer',
         'teleop_observer_disabled'])
 def test_bad_parameters_exit_2_naming_the_parameter(module, params, names):
-    argv = [sys.executable, '-m', module, '--ros-args']
     defaults = {'topic_prefix': PREFIX} if module not in (TELEOP, TELEOP_OBSERVER) else {}
-    for k, v in {**defaults, **params}.items():
-        argv += ['-p', f'{k}:={ros_arg_value(v)}']
-    r = subprocess.run(argv, capture_output=True, text=True, env=node_env(unique_domain_id()), cwd=str(ROOT),
-                       timeout=60)
+    r = run_node_to_exit(module, {**defaults, **params})
     assert r.returncode == 2, (r.stdout, r.stderr)
     assert 'refusing to start' in r.stderr
     for name in names:

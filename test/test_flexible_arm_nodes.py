@@ -3,15 +3,13 @@ its sample, refuses bad commands, applies zero torque when no answer comes (coun
 controller answers a NaN state with its safe output; bad parameters (a reference outside the workspace set,
 among them) exit 2 naming the parameter."""
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
-from ros_harness import ROOT, NodeProcess, Probe, node_env, ros_arg_value, unique_domain_id
+from ros_harness import NodeProcess, Probe, run_node_to_exit, unique_domain_id
 from dob_control_ros.models.flexible_arm import STATE_NAMES
 from dob_control_ros.nodes.common import ns_to_stamp, reliable_qos
 from dob_control_ros.systems.flexible_arm import interface as iface
@@ -118,10 +116,7 @@ def test_controller_answers_a_nan_state_with_its_safe_output(tmp_path):
     (PLANT, {'arm.stiffness': [39.96]}, ["'arm.stiffness'"]),
 ], ids=['reference_outside_workspace', 'horizon0', 'r_zero', 'pole_radius', 'period_not_substeps', 'stiffness1'])
 def test_bad_parameters_exit_2_naming_the_parameter(module, params, names):
-    argv = [sys.executable, '-m', module, '--ros-args']
-    for k, v in params.items():
-        argv += ['-p', f'{k}:={ros_arg_value(v)}']
-    r = subprocess.run(argv, capture_output=True, text=True, env=node_env(unique_domain_id()), cwd=str(ROOT), timeout=60)
+    r = run_node_to_exit(module, params)
     assert r.returncode == 2, (r.stdout, r.stderr)
     for name in names:
         assert name in r.stderr, (name, r.stderr)

@@ -3,15 +3,13 @@ level attitude at its failsafe thrust when commands stop; the controller answers
 command stamped with it, hovers on NaN or stale odometry (diagnostics ERROR) and recovers; bad parameters exit
 2 naming the parameter."""
 import math
-import subprocess
-import sys
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
-from ros_harness import ROOT, NodeProcess, Probe, node_env, ros_arg_value, unique_domain_id
+from ros_harness import NodeProcess, Probe, run_node_to_exit, unique_domain_id
 from dob_control_ros.models.multirotor import GRAVITY, quat_to_rot, rot_to_euler_zyx
 from dob_control_ros.nodes.common import ns_to_stamp
 from dob_control_ros.systems.multirotor import interface as iface
@@ -118,10 +116,7 @@ def test_controller_answers_samples_hovers_on_bad_odometry_and_recovers(tmp_path
      ["'reference.*'", 'beyond mpc.thrust_max']),
 ], ids=['q_d_zero', 'thrust_bounds', 'horizon0', 'inertia2', 'reference_beyond_thrust'])
 def test_bad_parameters_exit_2_naming_the_parameter(module, params, names):
-    argv = [sys.executable, '-m', module, '--ros-args']
-    for k, v in params.items():
-        argv += ['-p', f'{k}:={ros_arg_value(v)}']
-    r = subprocess.run(argv, capture_output=True, text=True, env=node_env(unique_domain_id()), cwd=str(ROOT), timeout=60)
+    r = run_node_to_exit(module, params)
     assert r.returncode == 2, (r.stdout, r.stderr)
     for name in names:
         assert name in r.stderr, (name, r.stderr)
