@@ -32,13 +32,14 @@ def attitude(odom):
 
 def test_plant_refuses_bad_commands_and_levels_out_when_they_stop(tmp_path):
     """A 0.1 rad roll command tilts the vehicle; commands with NaN, 3 values or other names leave it on the last
-    good one (1.5 s of them, within cmd_timeout_s); once commands stop for cmd_timeout_s it returns to level
-    (failsafe thrust)."""
+    good one (1.5 s of them, well within cmd_timeout_s = 5 s: with 1.5 s the bad phases outlasted it on a loaded
+    machine and the failsafe began to level the vehicle, roll 0.0947); once commands stop for cmd_timeout_s it
+    returns to level (failsafe thrust)."""
     domain = unique_domain_id()
     probe = Probe(domain)
     probe.subscribe(Odometry, iface.ODOMETRY)
     pub = probe.node.create_publisher(JointState, iface.COMMAND, 10)
-    plant = NodeProcess(PLANT, domain, params={'cmd_timeout_s': 1.5}, log_dir=tmp_path)
+    plant = NodeProcess(PLANT, domain, params={'cmd_timeout_s': 5.0}, log_dir=tmp_path)
     hover = 0.68 * GRAVITY
     try:
         roll = lambda: attitude(probe.received[iface.ODOMETRY][-1])[0] if probe.received[iface.ODOMETRY] else None  # noqa: E731
@@ -50,7 +51,7 @@ def test_plant_refuses_bad_commands_and_levels_out_when_they_stop(tmp_path):
         probe.spin_until(lambda: False, 0.5,
                          every=lambda: pub.publish(command(probe, [0.0, 0.0, 0.0, hover], names=('a', 'b', 'c', 'd'))))
         assert abs(roll() - 0.1) < 0.005
-        assert probe.spin_until(lambda: abs(roll()) < 0.005, 8.0)           # silence: level again
+        assert probe.spin_until(lambda: abs(roll()) < 0.005, 15.0)          # silence: level again
         assert all(math.isfinite(m.pose.pose.position.z) for m in probe.received[iface.ODOMETRY])
     finally:
         code = plant.stop()
