@@ -79,8 +79,11 @@ def compute(run_dir, params, msgs, cfg):
     for k in FALLBACKS:
         m[f'fallback_{k}'] = sum(1 for _, r in rows if r.get('fallback') == k)
     m['fallback_fraction'] = float(1.0 - m['fallback_none'] / len(rows))
-    last = ok_rows[-1][1]
-    m.update({'d_hat_final_x': last['d_x'], 'd_hat_final_y': last['d_y'], 'd_hat_final_z': last['d_z']})
+    # d_hat at the end of the run: the median over the steady window, not the last tick's value, which the stop
+    # can reach (the observer node stops first; a fresh-clone run's last 7 ticks drifted from -1.9613 to -2.2038
+    # m/s^2 while their median over the window stayed -1.9613)
+    d_steady = np.array([[r['d_x'], r['d_y'], r['d_z']] for (_, r), s in zip(ok_rows, steady) if s], dtype=float)
+    m.update({f'd_hat_final_{ax}': _f(np.median(d_steady[:, i])) for i, ax in enumerate('xyz')})
     truth = msgs.get(iface.TRUE_DISTURBANCE, [])
     if truth:
         f = truth[-1][1].wrench
