@@ -31,7 +31,7 @@ from dob_control_ros.systems.euler_lagrange import interface as iface
 from dob_control_ros.models.contact import PlaneContact
 from dob_control_ros.models.el import PhantomOmniModel
 from dob_control_ros.models.friction import StribeckFriction
-from dob_control_ros.nodes.common import (SIM_DONE_MARK, DobNode, LoopStats, ParameterError, command_health,
+from dob_control_ros.nodes.common import (SIM_DONE_MARK, AnswerWait, DobNode, LoopStats, ParameterError, command_health,
                                           declare_parameters,
                                           latched_depth, latest_only_qos, monotonic_s, ns_to_stamp, reliable_qos,
                                           run_node, stamp_to_ns)
@@ -109,7 +109,7 @@ class ElPlant(DobNode):
                 raise ParameterError(f"parameter '{name}' needs clock: sim (with clock: wall stamps are the wall clock)")
         self.sim_done = False
         self.lockstep_pending = False      # a tick is waiting for the answer to prev_pub_ns
-        self.lockstep_wait_ns = None
+        self.answer_wait = AnswerWait(self.p['cmd_timeout_s'])
         self.lockstep_waits = 0
         self.cmd_history = {}              # lockstep: answered state stamp -> (torque, arrival ns)
         self.wrench_history = {}           # lockstep + external wrench: answered state stamp -> (force, arrival ns)
@@ -375,13 +375,12 @@ class ElPlant(DobNode):
             if wrench is not None:
                 self.latched_f_ext = wrench[0]
             self.lockstep_pending = False
-            self.lockstep_wait_ns = None
+            self.answer_wait.reset()
             return True
-        if self.lockstep_wait_ns is None:
-            self.lockstep_wait_ns = now_ns
+        if not self.answer_wait.waiting:
             self.lockstep_waits += 1
         timeout = self.p['cmd_timeout_s']
-        if timeout > 0.0 and (now_ns - self.lockstep_wait_ns) * 1e-9 > timeout:
+        if self.answer_wait.expired(monotonic_s()):
             # No answer: the safe torque, whatever else arrived (a command answering an older state is
             # not an answer); without the wrench's answer, no external force for this step.
             if hit is None:
@@ -401,7 +400,7 @@ class ElPlant(DobNode):
                     self.get_logger().warn(f'lockstep: no external wrench within {timeout} s: zero force',
                                            throttle_duration_sec=1.0)
             self.lockstep_pending = False
-            self.lockstep_wait_ns = None
+            self.answer_wait.reset()
             return True
         self.lockstep_pending = True
         return False

@@ -19,7 +19,7 @@ import numpy as np
 from sensor_msgs.msg import JointState
 
 from dob_control_ros.models.flexible_arm import STATE_NAMES
-from dob_control_ros.nodes.common import (LATCHED_DEPTH, SIM_DONE_MARK, DobNode, LoopStats,
+from dob_control_ros.nodes.common import (LATCHED_DEPTH, SIM_DONE_MARK, AnswerWait, DobNode, LoopStats,
                                           declare_parameters, monotonic_s, ns_to_stamp, reliable_qos, run_node,
                                           stamp_to_ns)
 from dob_control_ros.systems.flexible_arm import interface as iface
@@ -34,7 +34,7 @@ class FlexibleArmPlant(DobNode):
         p = self.p = declare_parameters(self, PLANT_PARAMS)
         self.loop = make_plant_loop(p)
         self.answers = {}                # stamp answered -> torque
-        self.waiting_since = None
+        self.answer_wait = AnswerWait(p['cmd_timeout_s'])   # its own running time: a stall is not silence
         self.done = False
         self.rejected = {'names': 0, 'size': 0, 'nan': 0}
         self.timeouts = 0
@@ -67,7 +67,7 @@ class FlexibleArmPlant(DobNode):
             stamp = self.loop.k * self.loop.period_ns
             if stamp in self.answers:
                 self.advance(self.answers.pop(stamp))
-            elif time.monotonic() - self.waiting_since > self.p['cmd_timeout_s']:
+            elif self.answer_wait.expired(time.monotonic()):
                 self.timeouts += 1
                 self.get_logger().warn(f'no answer to sample {self.loop.k} within cmd_timeout_s: zero torque',
                                        throttle_duration_sec=1.0)
@@ -116,7 +116,7 @@ class FlexibleArmPlant(DobNode):
         self.st.effort = [float(smp.load[0]), float(smp.load[1])] + [0.0] * 6
         self.pub_state(self.st)
         self.pub_js(self.js)
-        self.waiting_since = time.monotonic()
+        self.answer_wait.reset()
 
     def health(self):
         s = self.stats.summary()

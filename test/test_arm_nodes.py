@@ -621,6 +621,58 @@ def test_plant_lockstep_timeout_ignores_commands_that_answer_old_states(plant_ri
         assert np.allclose(e[2], -5.0 * prev[1], rtol=0, atol=1e-9), (e[2], -5.0 * prev[1])
 
 
+def test_plant_lockstep_own_stall_is_not_a_silent_controller(plant_rig):
+    """The plant's process stalls (SIGSTOP for 2.5 cmd_timeout_s, as a loaded host froze both teleoperation plants in
+    a CI run) while the answer it waits for arrives: on waking it steps with that answer, not with the safe torque
+    (nodes/common.AnswerWait counts the wait in the plant's own running time). The plant's timer used to run before
+    the queued answer was read, find the wait over and apply -D q' (two 'stale' commands failed that CI run)."""
+    probe, pub, start = plant_rig
+    model = _nominal()
+    timeout = 0.2
+    log, held, answering = [], [], [True]
+    answers = {}
+
+    def answer(m):
+        tau = model.gravity(np.array(m.position))
+        answers[stamp_to_ns(m.header.stamp)] = tau
+        pub.publish(_cmd_msg(m.header.stamp, tau))
+
+    def on_state(m):
+        log.append((stamp_to_ns(m.header.stamp), np.array(m.velocity), np.array(m.effort)))
+        if answering[0]:
+            answer(m)
+        else:
+            held.append(m)
+    probe.node.create_subscription(JointState, JS, on_state, 100)
+    plant = start(cmd_timeout_s=timeout)
+    assert probe.spin_until(lambda: sum(np.any(e[2] != 0.0) for e in log) > 100, 30.0), plant.output()
+    checked = 0
+    for _ in range(3):          # three stalls: which of the timer and the queued answer runs first is a race
+        answering[0] = False
+        held.clear()
+        probe.spin_for(0.25 * timeout)                   # the plant now waits for an answer it has not had
+        assert held, 'no state after the answers stopped'
+        n_frozen = len(log)
+        plant.popen.send_signal(signal.SIGSTOP)
+        try:
+            for m in held:                               # the answers arrive while the plant is stopped
+                answer(m)
+            probe.spin_for(2.5 * timeout)
+        finally:
+            plant.popen.send_signal(signal.SIGCONT)
+        answering[0] = True
+        assert probe.spin_until(lambda: len(log) > n_frozen + 50, 10.0), (len(log) - n_frozen, plant.output())
+        for prev, e in zip(log[n_frozen - 1:], log[n_frozen:n_frozen + 50]):
+            # every interval after the stall was integrated with an answer (state j: the answer to j-2 or j-1)
+            cands = [answers.get(e[0] - k * 500_000) for k in (2, 1)]
+            assert any(c is not None and np.allclose(e[2], c, rtol=0, atol=1e-9) for c in cands), \
+                (e[2], -5.0 * prev[1], cands)
+            checked += 1
+    assert _sigint_and_drain(probe, plant) == 0
+    assert checked == 150
+    assert 'lockstep: no answer' not in plant.output()
+
+
 def test_cnric_failed_qp_falls_back_to_nric_with_warn(ctl_rig):
     """A QP that ProxSuite does not solve (here: one iteration allowed, and a state 0.05 rad off the nominal
     robot, ten times the e_nr bound, so the box is active): the NRIC law for that tick, status 'fallback',

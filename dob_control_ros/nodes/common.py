@@ -155,6 +155,40 @@ class LoopStats:
         return out
 
 
+class AnswerWait:
+    """How long a lockstep plant has waited for an answer, counted in its own running time: each check adds the
+    wall time since the previous check, but at most ``max_gap_s``. A stall of this process (or of the whole
+    machine) then does not count as the peer's silence: a loaded CI host froze both teleoperation plants and
+    their controllers for > 2 s, and on waking each plant's timer ran before the answer queued meanwhile was
+    read, so both stepped with the safe torque. max_gap_s is a quarter of the timeout (at most 0.1 s): after a
+    stall the queued callbacks get at least four turns before a time-out can fire. A peer that is really silent
+    is still caught after ``timeout_s`` (the checks come every plant period, far below max_gap_s)."""
+
+    def __init__(self, timeout_s):
+        self.timeout_s = float(timeout_s)
+        self.max_gap_s = min(0.1, 0.25 * self.timeout_s)
+        self.reset()
+
+    def reset(self):
+        """The answer came (or the time-out was acted on): the next check starts a new wait."""
+        self.waited_s = None
+        self._last_s = None
+
+    @property
+    def waiting(self):
+        return self.waited_s is not None
+
+    def expired(self, now_s):
+        """One check at ``now_s`` (monotonic seconds): True once the counted wait exceeds the time-out
+        (never with timeout_s <= 0)."""
+        if self._last_s is None:
+            self.waited_s, self._last_s = 0.0, now_s
+            return False
+        self.waited_s += min(max(now_s - self._last_s, 0.0), self.max_gap_s)
+        self._last_s = now_s
+        return self.timeout_s > 0.0 and self.waited_s > self.timeout_s
+
+
 def check_joint_state(msg, n, names=None):
     """(why, q, qd) of a sensor_msgs/JointState for an n-joint controller: why is None for a usable state,
     else 'size' (position/velocity not n long), 'names' (joint names given but not ``names``, in order: a

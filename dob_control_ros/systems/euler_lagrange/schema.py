@@ -74,7 +74,8 @@ PLANT_PARAMS = model_params('model.', 'true robot') + [
     Param('initial_position', [0.0], 'q(0) per joint (1 value = every joint)', 'rad', -100.0, 100.0),
     Param('initial_velocity', [0.0], 'q\'(0) per joint', 'rad/s', -1e3, 1e3),
     Param('torque_limit', [math.inf], 'actuator torque limit per joint (inf = none)', 'N m', 1e-9, math.inf),
-    Param('cmd_timeout_s', 0.05, 'a command older than this is not applied (safe torque); 0 = off', 's',
+    Param('cmd_timeout_s', 0.05, 'a command older than this is not applied (safe torque); in lockstep: the longest wait for an '
+          'answer (wall clock, a stall of the plant itself not counted: nodes/common.AnswerWait); 0 = off', 's',
           0.0, 10.0),
     Param('truth_publish_every', 1, 'publish P/sim_truth every N steps (1 = every step; the teleoperation '
           'controllers read their acceleration from it, the CTC does not; 0 = not published): each message costs '

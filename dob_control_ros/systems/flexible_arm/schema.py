@@ -62,8 +62,8 @@ PLANT_PARAMS = [
           'injection for the tests; -1: none)', '', -1, 10**9),
     Param('sim_duration_s', 6.0, 'simulated seconds of a run (the plant then holds and tells the runner)', 's',
           0.0, 1e6),
-    Param('cmd_timeout_s', 2.0, 'lockstep: wait this long (wall clock) for the answer to a sample, then apply zero '
-          'torque over the period (counted)', 's', 0.01, 60.0),
+    Param('cmd_timeout_s', 2.0, 'lockstep: wait this long (wall clock, a stall of the plant itself not counted: '
+          'nodes/common.AnswerWait) for the answer to a sample, then apply zero torque over the period (counted)', 's', 0.01, 60.0),
     Param('activation_subscribers', 2, 'start once /flex/joint_states and /flex/state have this many readers '
           'together (the recorder, the observer or the controller)', '', 1, 100),
 ]
