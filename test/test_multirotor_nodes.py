@@ -94,11 +94,21 @@ def test_controller_answers_samples_hovers_on_bad_odometry_and_recovers(tmp_path
 
         def last_status():
             return {kv.key: kv.value for kv in status[-1].status[0].values} if status else {}
+
+        def key(stamp):
+            return stamp.sec, stamp.nanosec
+
+        def answers_to(why):
+            """The commands published with a status naming ``why`` (the node stamps both alike): the newest
+            command received may still answer an earlier good sample."""
+            marked = {key(m.header.stamp) for m in status
+                      if any(kv.key == 'input_error' and kv.value == why for kv in m.status[0].values)}
+            return [c for c in cmds if key(c.header.stamp) in marked]
         for kw, why in (({'nan': True}, 'nan'), ({'age_s': 1.0}, 'stale')):
-            assert probe.spin_until(lambda: last_status().get('input_error') == why, 10.0, every=lambda: send(**kw))
-            c = cmds[-1]
-            assert c.position[0] == 0.0 and c.position[1] == 0.0 and c.position[2] == 0.0
-            assert c.position[3] == pytest.approx(0.68 * GRAVITY)            # hover thrust, level
+            assert probe.spin_until(lambda: answers_to(why), 10.0, every=lambda: send(**kw))
+            for c in answers_to(why):
+                assert c.position[0] == 0.0 and c.position[1] == 0.0 and c.position[2] == 0.0
+                assert c.position[3] == pytest.approx(0.68 * GRAVITY)        # hover thrust, level
             assert probe.spin_until(lambda: last_status().get('input_ok') == 'true', 10.0, every=lambda: send(z=1.0))
     finally:
         code = ctrl.stop()
