@@ -11,7 +11,7 @@ import pytest
 from dob_control_ros.models.multirotor import (AttitudeController, AttitudeModel, QuadrotorBody, QuadrotorParams,
                                                QuadrotorState, body_angles, discretise, euler_zyx_to_rot,
                                                linear_position_model, nonlinear_position_model, quat_from_euler_zyx,
-                                               quat_to_rot, rot_to_euler_zyx, yaw_frame_angles)
+                                               quat_mul, quat_to_rot, rot_to_euler_zyx, yaw_frame_angles)
 
 P = QuadrotorParams()
 
@@ -171,3 +171,53 @@ def test_nonlinear_model_linearises_to_the_linear_model_at_hover():
 def test_bad_physical_parameters_are_refused(kw):
     with pytest.raises(ValueError):
         QuadrotorParams(**kw)
+
+
+# The matrix forms of the seed's equations, as they stood before QuadrotorBody and AttitudeController were written
+# in scalar arithmetic for speed: the reference the fast code must reproduce.
+def _derivative_matrix_form(body, x, n_sq, f_ext):
+    P = body.P
+    v, q, w = x[3:6], x[6:10], x[10:13]
+    R = quat_to_rot(q)
+    f = P.k_n * n_sq
+    total = float(np.sum(f))
+    aero_b = total * (body.K_drag @ (R.T @ v))
+    acc = (R @ (np.array([0.0, 0.0, total]) - aero_b) + f_ext) / P.mass - np.array([0.0, 0.0, P.g])
+    w_dot = body.J_inv @ ((body.A @ f)[1:] - np.cross(w, body.J @ w))
+    return np.concatenate([v, acc, 0.5 * quat_mul(q, np.array([0.0, *w])), w_dot])
+
+
+def _rotor_speeds_matrix_form(att, x, roll_ref, pitch_ref, yaw_ref, yaw_rate_ref, thrust):
+    R = quat_to_rot(x[6:10])
+    w = x[10:13]
+    R_d = euler_zyx_to_rot(roll_ref, pitch_ref, yaw_ref)
+    E = R_d.T @ R - R.T @ R_d
+    e_R = 0.5 * np.array([E[2, 1], E[0, 2], E[1, 0]])
+    e_w = w - R.T @ R_d @ np.array([0.0, 0.0, yaw_rate_ref])
+    moments = -att.k_R * e_R - att.k_w * e_w + np.cross(w, att.J @ w)
+    f = att.A_inv @ np.concatenate([[thrust], moments])
+    return np.clip(f, 0.0, att.f_max) / att.P.k_n, bool(np.any(np.clip(f, 0.0, att.f_max) != f))
+
+
+def test_scalar_dynamics_and_attitude_loop_equal_their_matrix_forms():
+    """Random states, rotor speeds, forces and references (including saturating thrusts): the plant's scalar
+    derivative and attitude law agree with the matrix forms to 1e-12 (relative), saturation flag included. A
+    sign slip in any term (drag, gyroscopic, moment arm, quaternion product) breaks this by O(1)."""
+    rng = np.random.default_rng(7)
+    P = QuadrotorParams()
+    body, att = QuadrotorBody(P), AttitudeController(P, (12.0, 9.0, 4.0), (0.9, 1.1, 1.0))
+    saturated = 0
+    for _ in range(300):
+        q = rng.normal(size=4)
+        x = np.concatenate([rng.normal(size=3), rng.normal(size=3), q / np.linalg.norm(q), rng.normal(size=3) * 2])
+        n_sq = rng.uniform(0.0, P.n_max ** 2, 4)
+        f_ext = rng.normal(size=3)
+        ref = np.linalg.norm(_derivative_matrix_form(body, x, n_sq, f_ext))
+        assert np.max(np.abs(body.derivative(x, n_sq, f_ext) - _derivative_matrix_form(body, x, n_sq, f_ext))) \
+            <= 1e-12 * ref
+        args = (*rng.normal(scale=0.5, size=3), rng.normal(), rng.uniform(0.0, 1.5 * P.max_thrust))
+        want, want_sat = _rotor_speeds_matrix_form(att, x, *args)
+        got = att.rotor_speeds_squared(x, *args)
+        assert np.allclose(got, want, rtol=1e-12, atol=1e-12 * P.n_max ** 2) and att.saturated == want_sat
+        saturated += want_sat
+    assert 30 < saturated < 270          # both branches of the clipping were compared

@@ -147,9 +147,21 @@ class QuadrotorState:
         return QuadrotorState(x[0:3].copy(), x[3:6].copy(), x[6:10].copy(), x[10:13].copy())
 
 
+def _rot_entries(w, x, y, z):
+    """The nine entries of quat_to_rot([w, x, y, z]), row by row, as floats."""
+    return (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+            2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+            2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y))
+
+
 class QuadrotorBody:
     """The seed's rigid-body dynamics; `step` integrates with RK4 for a held rotor-speed vector and external
-    force (the quaternion renormalised after each step)."""
+    force (the quaternion renormalised after each step).
+
+    The plant node calls `derivative` 16 times per 10 ms odometry period (4 RK4 substeps), so it is written in
+    scalar float arithmetic: numpy's per-call overhead on 3-vectors made it 96 us a call and the multirotor
+    plant the busiest process of its scenario (66 % of a core in a py-spy profile, the 2 cores saturated).
+    test_multirotor_models.py checks it against the matrix form below to 1e-12."""
 
     def __init__(self, params: QuadrotorParams):
         self.P = params
@@ -157,21 +169,38 @@ class QuadrotorBody:
         self.J_inv = np.diag(1.0 / np.asarray(params.inertia))
         self.K_drag = np.diag([params.k_drag, params.k_drag, 0.0])
         self.A = params.allocation()
+        self._moment_rows = [list(map(float, row)) for row in self.A[1:]]
+        self._inertia = tuple(float(v) for v in params.inertia)
 
     def derivative(self, x, n_sq, f_ext):
-        """x' of the 13-vector [p, v, q, w] for rotor speeds squared n_sq [rad^2/s^2] and F_ext [N]."""
+        """x' of the 13-vector [p, v, q, w] for rotor speeds squared n_sq [rad^2/s^2] and F_ext [N]:
+        p' = v; v' = (R (F_T e_z - F_T K_drag R^T v) + F_ext) / m - g e_z (F_T = sum_i k_n n_i^2);
+        q' = q (x) [0, w] / 2; w' = J^-1 (A f - w x J w)."""
         P = self.P
-        v, q, w = x[3:6], x[6:10], x[10:13]
-        R = quat_to_rot(q)
-        f = P.k_n * n_sq                       # rotor thrusts f_T,i [N]
-        total = float(np.sum(f))
-        thrust_b = np.array([0.0, 0.0, total])
-        aero_b = total * (self.K_drag @ (R.T @ v))       # sum_i f_T,i K_drag R^T v
-        acc = (R @ (thrust_b - aero_b) + f_ext) / P.mass - np.array([0.0, 0.0, P.g])
-        moments = (self.A @ f)[1:]
-        w_dot = self.J_inv @ (moments - np.cross(w, self.J @ w))
-        q_dot = 0.5 * quat_mul(q, np.array([0.0, *w]))
-        return np.concatenate([v, acc, q_dot, w_dot])
+        _, _, _, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = x.tolist()
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot_entries(qw, qx, qy, qz)
+        f = [P.k_n * n for n in (n_sq.tolist() if hasattr(n_sq, 'tolist') else n_sq)]
+        total = f[0] + f[1] + f[2] + f[3]
+        # body-frame force: thrust along z minus the lumped drag total K_drag R^T v (K_drag = diag(k_D, k_D, 0))
+        c = total * P.k_drag
+        bx = -c * (r00 * vx + r10 * vy + r20 * vz)
+        by = -c * (r01 * vx + r11 * vy + r21 * vz)
+        fx, fy, fz = (float(v) for v in f_ext)
+        m = P.mass
+        ax = (r00 * bx + r01 * by + r02 * total + fx) / m
+        ay = (r10 * bx + r11 * by + r12 * total + fy) / m
+        az = (r20 * bx + r21 * by + r22 * total + fz) / m - P.g
+        (a1, b1, c1, d1), (a2, b2, c2, d2), (a3, b3, c3, d3) = self._moment_rows
+        mx = a1 * f[0] + b1 * f[1] + c1 * f[2] + d1 * f[3]
+        my = a2 * f[0] + b2 * f[1] + c2 * f[2] + d2 * f[3]
+        mz = a3 * f[0] + b3 * f[1] + c3 * f[2] + d3 * f[3]
+        jx, jy, jz = self._inertia
+        hx, hy, hz = jx * wx, jy * wy, jz * wz
+        return np.array([vx, vy, vz, ax, ay, az,
+                         0.5 * (-qx * wx - qy * wy - qz * wz), 0.5 * (qw * wx + qy * wz - qz * wy),
+                         0.5 * (qw * wy - qx * wz + qz * wx), 0.5 * (qw * wz + qx * wy - qy * wx),
+                         (mx - (wy * hz - wz * hy)) / jx, (my - (wz * hx - wx * hz)) / jy,
+                         (mz - (wx * hy - wy * hx)) / jz])
 
     def step(self, x, n_sq, f_ext, dt):
         k1 = self.derivative(x, n_sq, f_ext)
@@ -179,14 +208,15 @@ class QuadrotorBody:
         k3 = self.derivative(x + 0.5 * dt * k2, n_sq, f_ext)
         k4 = self.derivative(x + dt * k3, n_sq, f_ext)
         out = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        out[6:10] /= np.linalg.norm(out[6:10])
+        out[6:10] /= math.sqrt(float(out[6] ** 2 + out[7] ** 2 + out[8] ** 2 + out[9] ** 2))
         return out
 
 
 class AttitudeController:
     """Geometric attitude control on SO(3) (Lee, Leok, McClamroch 2010) with gains from a natural frequency
     and damping per axis (k_R = J w_n^2, k_w = 2 zeta w_n J), and the rotor allocation. The yaw reference
-    integrates the yaw-rate command."""
+    integrates the yaw-rate command. Scalar float arithmetic, as QuadrotorBody.derivative (it runs at every
+    substep); test_multirotor_models.py checks it against the matrix form."""
 
     def __init__(self, params: QuadrotorParams, natural_frequency=(10.0, 10.0, 4.0), damping=(1.0, 1.0, 1.0)):
         wn, zeta = np.asarray(natural_frequency, dtype=float), np.asarray(damping, dtype=float)
@@ -200,22 +230,34 @@ class AttitudeController:
         self.A_inv = np.linalg.inv(params.allocation())
         self.f_max = params.k_n * params.n_max ** 2
         self.saturated = False
+        self._gains = tuple(zip(self.k_R.tolist(), self.k_w.tolist()))
+        self._inertia = tuple(float(v) for v in J)
+        self._alloc_rows = [list(map(float, row)) for row in self.A_inv]
 
     def rotor_speeds_squared(self, x, roll_ref, pitch_ref, yaw_ref, yaw_rate_ref, thrust):
         """n^2 per rotor for the state x, the body ZYX roll/pitch references, the yaw reference and its rate,
-        and the total thrust [N]."""
-        R = quat_to_rot(x[6:10])
-        w = x[10:13]
-        R_d = euler_zyx_to_rot(roll_ref, pitch_ref, yaw_ref)
-        E = R_d.T @ R - R.T @ R_d
-        e_R = 0.5 * np.array([E[2, 1], E[0, 2], E[1, 0]])
-        w_d = R.T @ R_d @ np.array([0.0, 0.0, yaw_rate_ref])
-        e_w = w - w_d
-        moments = -self.k_R * e_R - self.k_w * e_w + np.cross(w, self.J @ w)
-        f = self.A_inv @ np.concatenate([[thrust], moments])
-        clipped = np.clip(f, 0.0, self.f_max)
-        self.saturated = bool(np.any(clipped != f))
-        return clipped / self.P.k_n
+        and the total thrust [N]: e_R = vee(R_d^T R - R^T R_d) / 2, e_w = w - R^T R_d [0, 0, r_d],
+        M = -k_R e_R - k_w e_w + w x J w, f = A^-1 [T, M] clipped to [0, f_max]."""
+        qw, qx, qy, qz, wx, wy, wz = x[6:13].tolist()
+        R = _rot_entries(qw, qx, qy, qz)
+        D = euler_zyx_to_rot(roll_ref, pitch_ref, yaw_ref).ravel().tolist()
+
+        def col_dot(A, i, B, j):          # (A^T B)_ij = sum_k A_ki B_kj, both 3x3 row-major
+            return A[i] * B[j] + A[3 + i] * B[3 + j] + A[6 + i] * B[6 + j]
+        e = (0.5 * (col_dot(D, 2, R, 1) - col_dot(R, 2, D, 1)),
+             0.5 * (col_dot(D, 0, R, 2) - col_dot(R, 0, D, 2)),
+             0.5 * (col_dot(D, 1, R, 0) - col_dot(R, 1, D, 0)))
+        w = (wx, wy, wz)
+        e_w = [w[i] - yaw_rate_ref * col_dot(R, i, D, 2) for i in range(3)]
+        jx, jy, jz = self._inertia
+        hx, hy, hz = jx * wx, jy * wy, jz * wz
+        gyro = (wy * hz - wz * hy, wz * hx - wx * hz, wx * hy - wy * hx)
+        u = [float(thrust)] + [-k_r * e[i] - k_w * e_w[i] + gyro[i] for i, (k_r, k_w) in enumerate(self._gains)]
+        f = [r[0] * u[0] + r[1] * u[1] + r[2] * u[2] + r[3] * u[3] for r in self._alloc_rows]
+        clipped = [min(max(v, 0.0), self.f_max) for v in f]
+        self.saturated = clipped != f
+        k_n = self.P.k_n
+        return np.array([v / k_n for v in clipped])
 
 
 # --------------------------------------------------------------------------- MPC models
