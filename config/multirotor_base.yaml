@@ -104,4 +104,6 @@ mpc_controller:
       q_d: [1.0e-4, 1.0e-4, 1.0e-4]   # ours: the disturbance may drift ~0.01 m/s^2 per 10 ms step (1 sigma)
       r: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-3, 1.0e-3, 1.0e-3, 1.0e-5, 1.0e-5]
       d_bound: 5.0
-      max_gap_s: 0.1
+      max_gap_s: 0.5                  # ours: up to 50 samples predicted across with the applied command; the wind and
+                                      # payload persist, and this VM stalls a process up to ~250 ms (0.1 restarted the
+                                      # estimate from 0 after one stall: an 11 cm sag at hover)

@@ -24,7 +24,7 @@ from sensor_msgs.msg import JointState
 
 from dob_control_ros.models.multirotor import (AttitudeController, QuadrotorBody, QuadrotorState, quat_from_euler_zyx,
                                                quat_mul, quat_to_rot, rot_to_euler_zyx)
-from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, ParameterError, command_health,
+from dob_control_ros.nodes.common import (LATCHED_DEPTH, AnswerWait, DobNode, LoopStats, ParameterError, command_health,
                                           declare_parameters, monotonic_s, ns_to_stamp, reliable_qos, run_node)
 from dob_control_ros.systems.multirotor import interface as iface
 from dob_control_ros.systems.multirotor.schema import PLANT_PARAMS, vehicle_from_params
@@ -62,6 +62,9 @@ class MultirotorPlant(DobNode):
         self.failsafe = p['failsafe_thrust'] or p['vehicle.mass'] * self.vehicle.g
         self.cmd = None                      # (roll, pitch, yaw_rate, thrust)
         self.cmd_arrival_ns = None
+        # the command's age in this process's own running time: a stall of the plant (or of the whole machine) is
+        # not the controller's silence, else the stalled interval is integrated with the failsafe thrust
+        self.cmd_age = AnswerWait(p['cmd_timeout_s'])
         self.cmd_state = 'waiting'
         self.armed = False
         self.rejected = {'names': 0, 'size': 0, 'nan': 0, 'stale': 0}
@@ -110,12 +113,13 @@ class MultirotorPlant(DobNode):
             self.get_logger().info('first command: armed, flying')
         self.cmd = tuple(float(v) for v in msg.position)
         self.cmd_arrival_ns = self.now_ns()
+        self.cmd_age.reset()
         self.cmd_state = 'ok'
 
     def command_to_apply(self, now_ns):
         if self.cmd is None:
             return None
-        if (now_ns - self.cmd_arrival_ns) * 1e-9 > self.p['cmd_timeout_s']:
+        if self.cmd_age.expired(monotonic_s()):
             if self.cmd_state != 'stale':
                 self.rejected['stale'] += 1
                 self.cmd_state = 'stale'

@@ -3,6 +3,7 @@ level attitude at its failsafe thrust when commands stop; the controller answers
 command stamped with it, hovers on NaN or stale odometry (diagnostics ERROR) and recovers; bad parameters exit
 2 naming the parameter."""
 import math
+import signal
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -115,6 +116,72 @@ def test_controller_answers_samples_hovers_on_bad_odometry_and_recovers(tmp_path
         probe.close()
     assert code == 0
     assert 'odometry unusable (nan): hover command' in ctrl.output()
+
+
+def _stall(probe, proc, seconds, every):
+    """SIGSTOP the node's process for ``seconds`` (as a loaded host freezes a process) while the probe keeps
+    publishing; then SIGCONT."""
+    proc.popen.send_signal(signal.SIGSTOP)
+    try:
+        probe.spin_until(lambda: False, seconds, every=every)
+    finally:
+        proc.popen.send_signal(signal.SIGCONT)
+
+
+def test_plant_own_stall_is_not_a_silent_controller(tmp_path):
+    """The plant stalls three times for 0.4 s (4x cmd_timeout_s = 0.1 s, the scenarios' value) while commands keep
+    coming: it must not take its own stall for the controller's silence (nodes/common.AnswerWait), i.e. not
+    integrate the stalled interval with the failsafe thrust and level attitude. Before, its timer ran first on
+    waking and did so: an 11 cm sag at hover in a make-test run. A real silence still times out (the test above)."""
+    domain = unique_domain_id()
+    probe = Probe(domain)
+    probe.subscribe(Odometry, iface.ODOMETRY)
+    pub = probe.node.create_publisher(JointState, iface.COMMAND, 10)
+    plant = NodeProcess(PLANT, domain, params={'cmd_timeout_s': 0.1}, log_dir=tmp_path)
+    hover = 0.68 * GRAVITY
+
+    def tilt():
+        pub.publish(command(probe, [0.1, 0.0, 0.0, hover]))
+    try:
+        roll = lambda: attitude(probe.received[iface.ODOMETRY][-1])[0] if probe.received[iface.ODOMETRY] else None  # noqa: E731
+        assert probe.spin_until(lambda: roll() is not None and abs(roll() - 0.1) < 0.005, 30.0, every=tilt)
+        for _ in range(3):
+            _stall(probe, plant, 0.4, tilt)
+            probe.spin_until(lambda: False, 0.3, every=tilt)
+            assert abs(roll() - 0.1) < 0.005, roll()
+    finally:
+        code = plant.stop()
+        probe.close()
+    assert code == 0
+    assert 'no command for' not in plant.output()
+
+
+def test_controller_own_stall_is_not_stale_odometry(tmp_path):
+    """The controller stalls three times for 0.4 s (4x state_timeout_s) while fresh odometry keeps coming: on waking it
+    must answer the newest sample, not call the odometry stale from its watchdog (which ran first and sent the hover
+    command before nodes/common.AnswerWait). A real silence still gives 'stale' (the test above)."""
+    domain = unique_domain_id()
+    probe = Probe(domain)
+    probe.subscribe(JointState, iface.COMMAND)
+    probe.subscribe(DiagnosticArray, iface.STATUS)
+    pub = probe.node.create_publisher(Odometry, iface.ODOMETRY, 10)
+    ctrl = NodeProcess(CONTROLLER, domain, log_dir=tmp_path)
+
+    def send():
+        pub.publish(odometry(probe, z=0.5))
+    try:
+        assert probe.spin_until(lambda: len(probe.received[iface.COMMAND]) > 5, 30.0, every=send)
+        for _ in range(3):
+            _stall(probe, ctrl, 0.4, send)
+            n = len(probe.received[iface.COMMAND])
+            assert probe.spin_until(lambda: len(probe.received[iface.COMMAND]) > n + 10, 10.0, every=send)
+    finally:
+        code = ctrl.stop()
+        probe.close()
+    assert code == 0
+    errors = [kv.value for m in probe.received[iface.STATUS] for kv in m.status[0].values if kv.key == 'input_error']
+    assert errors and set(errors) == {''}, sorted(set(errors))
+    assert 'odometry unusable' not in ctrl.output()
 
 
 @pytest.mark.parametrize('module, params, names', [

@@ -15,7 +15,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import JointState
 
-from dob_control_ros.nodes.common import (LATCHED_DEPTH, DobNode, LoopStats, declare_parameters,
+from dob_control_ros.nodes.common import (LATCHED_DEPTH, AnswerWait, DobNode, LoopStats, declare_parameters,
                                           fallback_controller_health, key_values, latest_only_qos, monotonic_s,
                                           ns_to_stamp, reliable_qos, run_node, stamp_to_ns)
 from dob_control_ros.systems.multirotor import interface as iface
@@ -37,6 +37,9 @@ class MpcController(DobNode):
         self.estimates = {}                # observer.mode node: stamp -> d_hat
         self.prev = None                   # (sample, command) of the last controlled tick: the applied input
         self.last_tick_ns = None
+        # the watchdog's silence in this process's own running time: after a stall of the controller the queued
+        # odometry is read before the watchdog can call it stale (nodes/common.AnswerWait)
+        self.silence = AnswerWait(p['state_timeout_s'])
         self.input_state = 'waiting'
         self.rejected = {'nan': 0, 'quaternion': 0, 'stale': 0, 'estimate': 0}
         self.stats = LoopStats(p['control_period'])
@@ -81,8 +84,7 @@ class MpcController(DobNode):
         now = self.now_ns()
         if self.latest is None:
             return
-        if (now - self.latest.stamp_ns) * 1e-9 > self.p['state_timeout_s'] and \
-                (self.last_tick_ns is None or (now - self.last_tick_ns) * 1e-9 > self.p['state_timeout_s']):
+        if self.silence.expired(monotonic_s()) and (now - self.latest.stamp_ns) * 1e-9 > self.p['state_timeout_s']:
             self.reject('stale', now)
 
     def reject(self, why, now_ns):
@@ -91,6 +93,7 @@ class MpcController(DobNode):
             self.get_logger().error(f'odometry unusable ({why}): hover command', throttle_duration_sec=1.0)
         self.input_state = why
         self.last_tick_ns = now_ns
+        self.silence.reset()
         cmd = self.loop.hover(self.latest) if self.latest is not None else (0.0, 0.0, 0.0, self.mass * self.g)
         self.prev = None                  # the observer restarts from its estimate when odometry returns
         self.publish(now_ns, cmd, {'input_ok': False, 'input_error': why, 'fallback': 'hover'})
@@ -119,6 +122,7 @@ class MpcController(DobNode):
         res = self.loop.step(s, d_hat)
         self.prev = (s, res.command)
         self.last_tick_ns = now
+        self.silence.reset()
         d = np.zeros(3) if d_hat is None else d_hat
         self.publish(s.stamp_ns, res.command, {
             'input_ok': True, 'input_error': '', 'controller': self.p['controller.type'],

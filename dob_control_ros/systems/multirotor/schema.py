@@ -120,7 +120,8 @@ MPC_PARAMS = [
     Param('observer.r', [1e-4, 1e-4, 1e-4, 1e-3, 1e-3, 1e-3, 1e-5, 1e-5], 'measurement noise variance per state',
           '', 1e-12, 1e6, length=8),
     Param('observer.d_bound', 5.0, 'disturbance estimate clamp per axis', 'm/s^2', 0.0, 1e3),
-    Param('observer.max_gap_s', 0.1, 'a gap between odometry samples longer than this restarts the observer', 's',
+    Param('observer.max_gap_s', 0.5, 'a gap between odometry samples longer than this restarts the observer (a '
+          'shorter one is predicted across with the applied command)', 's',
           0.001, 10.0),
 ]
 
