@@ -31,21 +31,32 @@ def attitude(odom):
     return rot_to_euler_zyx(quat_to_rot([o.w, o.x, o.y, o.z]))
 
 
+def _plant_rig(tmp_path, cmd_timeout_s):
+    """A plant process and a probe: (probe, command publisher, plant, roll of the newest odometry or None, a
+    function sending the 0.1 rad roll command at hover thrust)."""
+    domain = unique_domain_id()
+    probe = Probe(domain)
+    probe.subscribe(Odometry, iface.ODOMETRY)
+    pub = probe.node.create_publisher(JointState, iface.COMMAND, 10)
+    plant = NodeProcess(PLANT, domain, params={'cmd_timeout_s': cmd_timeout_s}, log_dir=tmp_path)
+
+    def roll():
+        return attitude(probe.received[iface.ODOMETRY][-1])[0] if probe.received[iface.ODOMETRY] else None
+
+    def tilt():
+        pub.publish(command(probe, [0.1, 0.0, 0.0, 0.68 * GRAVITY]))
+    return probe, pub, plant, roll, tilt
+
+
 def test_plant_refuses_bad_commands_and_levels_out_when_they_stop(tmp_path):
     """A 0.1 rad roll command tilts the vehicle; commands with NaN, 3 values or other names leave it on the last
     good one (1.5 s of them, well within cmd_timeout_s = 5 s: with 1.5 s the bad phases outlasted it on a loaded
     machine and the failsafe began to level the vehicle, roll 0.0947); once commands stop for cmd_timeout_s it
     returns to level (failsafe thrust)."""
-    domain = unique_domain_id()
-    probe = Probe(domain)
-    probe.subscribe(Odometry, iface.ODOMETRY)
-    pub = probe.node.create_publisher(JointState, iface.COMMAND, 10)
-    plant = NodeProcess(PLANT, domain, params={'cmd_timeout_s': 5.0}, log_dir=tmp_path)
+    probe, pub, plant, roll, tilt = _plant_rig(tmp_path, cmd_timeout_s=5.0)
     hover = 0.68 * GRAVITY
     try:
-        roll = lambda: attitude(probe.received[iface.ODOMETRY][-1])[0] if probe.received[iface.ODOMETRY] else None  # noqa: E731
-        assert probe.spin_until(lambda: roll() is not None and abs(roll() - 0.1) < 0.005, 30.0,
-                                every=lambda: pub.publish(command(probe, [0.1, 0.0, 0.0, hover])))
+        assert probe.spin_until(lambda: roll() is not None and abs(roll() - 0.1) < 0.005, 30.0, every=tilt)
         for bad in ([math.nan, 0.0, 0.0, hover], [0.0, 0.0, hover]):
             probe.spin_until(lambda: False, 0.5, every=lambda: pub.publish(command(probe, bad)))
             assert abs(roll() - 0.1) < 0.005, bad
@@ -133,17 +144,8 @@ def test_plant_own_stall_is_not_a_silent_controller(tmp_path):
     coming: it must not take its own stall for the controller's silence (nodes/common.AnswerWait), i.e. not
     integrate the stalled interval with the failsafe thrust and level attitude. Before, its timer ran first on
     waking and did so: an 11 cm sag at hover in a make-test run. A real silence still times out (the test above)."""
-    domain = unique_domain_id()
-    probe = Probe(domain)
-    probe.subscribe(Odometry, iface.ODOMETRY)
-    pub = probe.node.create_publisher(JointState, iface.COMMAND, 10)
-    plant = NodeProcess(PLANT, domain, params={'cmd_timeout_s': 0.1}, log_dir=tmp_path)
-    hover = 0.68 * GRAVITY
-
-    def tilt():
-        pub.publish(command(probe, [0.1, 0.0, 0.0, hover]))
+    probe, pub, plant, roll, tilt = _plant_rig(tmp_path, cmd_timeout_s=0.1)
     try:
-        roll = lambda: attitude(probe.received[iface.ODOMETRY][-1])[0] if probe.received[iface.ODOMETRY] else None  # noqa: E731
         assert probe.spin_until(lambda: roll() is not None and abs(roll() - 0.1) < 0.005, 30.0, every=tilt)
         for _ in range(3):
             _stall(probe, plant, 0.4, tilt)
