@@ -82,13 +82,18 @@ def odometry(probe, z=1.0, nan=False, age_s=0.0):
     return m
 
 
-def test_controller_answers_samples_hovers_on_bad_odometry_and_recovers(tmp_path):
+def _controller_rig(tmp_path):
+    """A controller process and a probe that records its commands and status: (probe, odometry publisher, node)."""
     domain = unique_domain_id()
     probe = Probe(domain)
     probe.subscribe(JointState, iface.COMMAND)
     probe.subscribe(DiagnosticArray, iface.STATUS)
-    pub = probe.node.create_publisher(Odometry, iface.ODOMETRY, 10)
-    ctrl = NodeProcess(CONTROLLER, domain, log_dir=tmp_path)
+    return probe, probe.node.create_publisher(Odometry, iface.ODOMETRY, 10), NodeProcess(CONTROLLER, domain,
+                                                                                        log_dir=tmp_path)
+
+
+def test_controller_answers_samples_hovers_on_bad_odometry_and_recovers(tmp_path):
+    probe, pub, ctrl = _controller_rig(tmp_path)
     try:
         sent = []
 
@@ -122,6 +127,10 @@ def test_controller_answers_samples_hovers_on_bad_odometry_and_recovers(tmp_path
                 assert c.position[0] == 0.0 and c.position[1] == 0.0 and c.position[2] == 0.0
                 assert c.position[3] == pytest.approx(0.68 * GRAVITY)        # hover thrust, level
             assert probe.spin_until(lambda: last_status().get('input_ok') == 'true', 10.0, every=lambda: send(z=1.0))
+        # no odometry at all: the watchdog reports 'silent' after state_timeout_s and hovers
+        assert probe.spin_until(lambda: answers_to('silent'), 10.0)
+        for c in answers_to('silent'):
+            assert list(c.position[:3]) == [0.0, 0.0, 0.0] and c.position[3] == pytest.approx(0.68 * GRAVITY)
     finally:
         code = ctrl.stop()
         probe.close()
@@ -160,14 +169,9 @@ def test_plant_own_stall_is_not_a_silent_controller(tmp_path):
 
 def test_controller_own_stall_is_not_stale_odometry(tmp_path):
     """The controller stalls three times for 0.4 s (4x state_timeout_s) while fresh odometry keeps coming: on waking it
-    must answer the newest sample, not call the odometry stale from its watchdog (which ran first and sent the hover
-    command before nodes/common.AnswerWait). A real silence still gives 'stale' (the test above)."""
-    domain = unique_domain_id()
-    probe = Probe(domain)
-    probe.subscribe(JointState, iface.COMMAND)
-    probe.subscribe(DiagnosticArray, iface.STATUS)
-    pub = probe.node.create_publisher(Odometry, iface.ODOMETRY, 10)
-    ctrl = NodeProcess(CONTROLLER, domain, log_dir=tmp_path)
+    must answer the new samples, not call the odometry silent from its watchdog (which ran first and sent the hover
+    command before nodes/common.AnswerWait). A real silence still gives 'silent' (the test above)."""
+    probe, pub, ctrl = _controller_rig(tmp_path)
 
     def send():
         pub.publish(odometry(probe, z=0.5))
@@ -182,8 +186,10 @@ def test_controller_own_stall_is_not_stale_odometry(tmp_path):
         probe.close()
     assert code == 0
     errors = [kv.value for m in probe.received[iface.STATUS] for kv in m.status[0].values if kv.key == 'input_error']
-    assert errors and set(errors) == {''}, sorted(set(errors))
-    assert 'odometry unusable' not in ctrl.output()
+    # a sample buffered during the stall may come first and be refused as too old ('stale': right); the watchdog
+    # must not have called the odometry silent
+    assert errors and set(errors) <= {'', 'stale'} and errors.count('stale') <= 3, sorted(set(errors))
+    assert 'odometry unusable (silent)' not in ctrl.output()
 
 
 @pytest.mark.parametrize('module, params, names', [

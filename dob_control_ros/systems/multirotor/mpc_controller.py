@@ -41,7 +41,7 @@ class MpcController(DobNode):
         # odometry is read before the watchdog can call it stale (nodes/common.AnswerWait)
         self.silence = AnswerWait(p['state_timeout_s'])
         self.input_state = 'waiting'
-        self.rejected = {'nan': 0, 'quaternion': 0, 'stale': 0, 'estimate': 0}
+        self.rejected = {'nan': 0, 'quaternion': 0, 'stale': 0, 'silent': 0, 'estimate': 0}
         self.stats = LoopStats(p['control_period'])
         self.ticks = 0
         qos = reliable_qos(LATCHED_DEPTH, latched_history=True)
@@ -80,12 +80,13 @@ class MpcController(DobNode):
             self.tick(self.latest)
 
     def watchdog(self):
-        """No usable sample for state_timeout_s: hover (level, hover thrust), diagnostics ERROR."""
+        """No usable sample for state_timeout_s ('silent'; a sample that comes too old is 'stale', in tick): hover
+        (level, hover thrust), diagnostics ERROR."""
         now = self.now_ns()
         if self.latest is None:
             return
         if self.silence.expired(monotonic_s()) and (now - self.latest.stamp_ns) * 1e-9 > self.p['state_timeout_s']:
-            self.reject('stale', now)
+            self.reject('silent', now)
 
     def reject(self, why, now_ns):
         self.rejected[why] = self.rejected.get(why, 0) + 1
