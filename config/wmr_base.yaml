@@ -24,7 +24,7 @@ scenario_runner:
       max_node_failures: 0
       max_observer_replay_max_abs_diff: 1.0e-9   # offline replay reproduces the estimates (measured 0.0)
       max_input_rejections: 0             # after the first good tick (measured 0)
-      max_input_rejections_at_start_not_missing: 0   # before it, only missing input (the others start later)
+      max_input_rejections_at_start_bad: 0   # before it, only missing input (the others start later) or a stale sample
       max_fallback_stop_fraction_window: 0.02   # ticks with zero velocity (every solve failed or overran) in the
                                           # metrics window: measured 0 in all 66 runs (over the whole run 0-5.9 %:
                                           # the cold first solve, the hard start under noise); a run stuck in 'stop'

@@ -398,9 +398,10 @@ def test_mpc_status_metrics(dob1_run):
 
 def test_input_rejections_at_start_are_counted_apart(tmp_path):
     """The controller starts before the plant and the leader: its 'missing' ticks before the first good one
-    are the start-up wait, counted apart (and any other reason there is counted too); a rejection after the
-    first good tick is a failure of the run. A 'stop' tick counts among the ticks with good input."""
-    reasons = ['missing', 'leader_missing', 'missing', 'stale', '', '', '', 'nan', '', '']
+    are the start-up wait, counted apart, and so is a 'stale' sample there (aged in a queue while a process stalled
+    in the start-up); any other reason there (here 'size') is counted as bad; a rejection after the first good
+    tick is a failure of the run. A 'stop' tick counts among the ticks with good input."""
+    reasons = ['missing', 'leader_missing', 'size', 'stale', '', '', '', 'nan', '', '']
     msgs = []
     for k, why in enumerate(reasons):
         ns = T0 + k * DT_NS
@@ -417,7 +418,7 @@ def test_input_rejections_at_start_are_counted_apart(tmp_path):
                         'drmpc_controller': {'ros__parameters': {'control_period': 0.05}}}, f)
     m = wmr_checks.compute_wmr_metrics(run)
     assert m['input_rejections'] == 1                        # tick 7
-    assert m['input_rejections_at_start'] == 4 and m['input_rejections_at_start_not_missing'] == 1
+    assert m['input_rejections_at_start'] == 4 and m['input_rejections_at_start_bad'] == 1
     assert m['input_wait_at_start_s'] == pytest.approx(4 * DT_NS * 1e-9, abs=1e-12)
     assert m['fallbacks']['stop'] == 1 and m['fallback_stop_fraction'] == pytest.approx(1 / 5)   # of 5 good ticks
     # the metrics window (second half: t >= 0.225 s) holds the good ticks 5, 6, 8 and 9

@@ -33,7 +33,7 @@ METRICS = loop_timing_names('control') + loop_timing_names('plant') + (
     'solver_failures', 'fallbacks', 'fallbacks.*', 'fallback_total', 'fallback_stop_fraction',
     'fallback_stop_fraction_window', 'feasibility_active_fraction', 'feasibility_first_active_s', 'projected_count',
     'constraint_violations', 'input_set_max', 'input_rejections', 'input_rejections_at_start',
-    'input_rejections_at_start_not_missing', 'input_wait_at_start_s')
+    'input_rejections_at_start_bad', 'input_wait_at_start_s')
 
 
 def _compute(params, msgs):
@@ -209,13 +209,15 @@ def _compute(params, msgs):
                                        if feas.any() and t0 is not None else None)
     m['projected_count'] = int(sum(_truthy(v.get('projected')) for v in vals))
     # Rejected input after the first good tick is a failure; before it the controller waits for the plant
-    # and the leader to come up (it starts first), which is only missing input ('missing', 'leader_missing')
-    # unless something is wrong.
+    # and the leader to come up (it starts first): missing input ('missing', 'leader_missing'), or a sample that
+    # aged in a queue while a process stalled in that start-up ('stale': a CI run had one while the leader
+    # imported). Anything else there (size, NaN, ...) is wrong: input_rejections_at_start_bad.
     first_ok = int(np.argmax(ok)) if ok.any() else len(vals)
     m['input_rejections'] = int(np.count_nonzero(~ok[first_ok:]))
     m['input_rejections_at_start'] = first_ok
-    m['input_rejections_at_start_not_missing'] = int(sum(
-        1 for v in vals[:first_ok] if not str(v.get('input_error', 'missing')).endswith('missing')))
+    m['input_rejections_at_start_bad'] = int(sum(
+        1 for v in vals[:first_ok] if not (str(v.get('input_error', 'missing')).endswith('missing')
+                                           or v.get('input_error') == 'stale')))
     m['input_wait_at_start_s'] = (float(st_t[first_ok] - st_t[0]) if ok.any() and t0 is not None else None)
     m['ticks'] = int(len(vals))
     tick_ids = sorted({int(v['tick']) for v in vals
@@ -259,7 +261,7 @@ def compute_wmr_metrics(run_dir):
     solve_time_{p50,p90,p99,max,mean}_s, solver_failures, fallbacks, fallback_total,
     fallback_stop_fraction(_window),
     feasibility_active_fraction, feasibility_first_active_s, projected_count,
-    input_rejections (after the first good tick), input_rejections_at_start(_not_missing),
+    input_rejections (after the first good tick), input_rejections_at_start(_bad),
     input_wait_at_start_s, ticks, {control,plant}_period_{p50,p99,max,mean,std}_s,
     {control,plant}_late_fraction, {control,plant}_rate_hz, message_counts,
     message_count_<topic>, observer_replay_max_abs_diff (+ a few diagnostics), and whatever
