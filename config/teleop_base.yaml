@@ -12,10 +12,15 @@ scenario_runner:
                                       # In lockstep this machine simulates ~0.45 s per second (README)
     failure_grace_s: 2.0
     # plants (braked until their controller's first command) and the operator first, controllers last
-    nodes: [master_plant, slave_plant, operator_environment, master_controller, slave_controller]
+    nodes: [master_plant, slave_plant, operator_environment, slave_controller, master_controller]
     stop_order: reverse             # controllers stop first
-    start_gaps_s: [1.5, 1.5, 1.5, 0.0, 0.0]   # after each node: the recorder subscribes before the next
-                                      # starts; the two controllers start together (scenario time 0)
+    start_gaps_s: [1.5, 1.5, 1.5, 1.5, 0.0]   # after each node: the recorder subscribes before the next
+                                      # starts. The slave controller 1.5 s before the master's: started together,
+                                      # the master could answer its start state (and its plant move on) before the
+                                      # slave's subscriptions had matched the master plant's held start state, which
+                                      # the slave then waited for until the master plant's 2 s time-out (a fresh-clone
+                                      # run: one stale command, and the node-mode run no longer matched). Scenario
+                                      # time 0 is still when both step their start state (lockstep)
     record_topics: [/master/joint_states, /master/sim_truth, /master/sensed_wrench, /master/joint_commands,
                     /master/channel, /master/controller/estimate, /master/external_wrench,
                     /slave/joint_states, /slave/sim_truth, /slave/sensed_wrench, /slave/joint_commands,

@@ -149,15 +149,16 @@ def _stall(probe, proc, seconds, every):
 
 
 def test_plant_own_stall_is_not_a_silent_controller(tmp_path):
-    """The plant stalls three times for 0.4 s (4x cmd_timeout_s = 0.1 s, the scenarios' value) while commands keep
+    """The plant stalls three times for 1.0 s (3.3x cmd_timeout_s = 0.3 s; 0.1 s, the scenarios' value, failed the test
+    when the probe itself stalled past it on a loaded machine) while commands keep
     coming: it must not take its own stall for the controller's silence (nodes/common.AnswerWait), i.e. not
     integrate the stalled interval with the failsafe thrust and level attitude. Before, its timer ran first on
     waking and did so: an 11 cm sag at hover in a make-test run. A real silence still times out (the test above)."""
-    probe, pub, plant, roll, tilt = _plant_rig(tmp_path, cmd_timeout_s=0.1)
+    probe, pub, plant, roll, tilt = _plant_rig(tmp_path, cmd_timeout_s=0.3)
     try:
         assert probe.spin_until(lambda: roll() is not None and abs(roll() - 0.1) < 0.005, 30.0, every=tilt)
         for _ in range(3):
-            _stall(probe, plant, 0.4, tilt)
+            _stall(probe, plant, 1.0, tilt)
             probe.spin_until(lambda: False, 0.3, every=tilt)
             assert abs(roll() - 0.1) < 0.005, roll()
     finally:
