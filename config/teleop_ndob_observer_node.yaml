@@ -6,13 +6,12 @@ scenario_runner:
   ros__parameters:
     base: teleop_ndob.yaml
     description: "4-channel teleoperation, NDOBs on master and slave, each NDOB as its own node"
-    nodes: [master_plant, slave_plant, operator_environment, master_observer, slave_observer, slave_controller,
-            master_controller]
+    nodes: [master_plant, slave_plant, operator_environment, master_observer, slave_observer, master_controller,
+            slave_controller]
     checks:
       max_observer_replay_max_abs_diff_master: 1.0e-9   # the observer nodes re-run on the bag (measured 0.0)
       max_observer_replay_max_abs_diff_slave: 1.0e-9
-    start_gaps_s: [1.5, 1.5, 1.5, 0.0, 0.0, 1.5, 0.0]   # the observers together, the slave controller 1.5 s
-                                                         # before the master's (teleop_base.yaml says why)
+    start_gaps_s: [1.5, 1.5, 1.5, 0.0, 0.0, 0.0, 0.0]   # the observers and the controllers start together
     share_sections: {master_observer: master_controller, slave_observer: slave_controller}
     record_topics: [/master/joint_states, /master/sim_truth, /master/sensed_wrench, /master/joint_commands,
                     /master/channel, /master/controller/estimate, /master/external_wrench,
