@@ -61,7 +61,6 @@ class MultirotorPlant(DobNode):
         self.yaw_ref = p['initial_yaw']
         self.failsafe = p['failsafe_thrust'] or p['vehicle.mass'] * self.vehicle.g
         self.cmd = None                      # (roll, pitch, yaw_rate, thrust)
-        self.cmd_arrival_ns = None
         # the command's age in this process's own running time: a stall of the plant (or of the whole machine) is
         # not the controller's silence, else the stalled interval is integrated with the failsafe thrust
         self.cmd_age = AnswerWait(p['cmd_timeout_s'])
@@ -112,7 +111,6 @@ class MultirotorPlant(DobNode):
             self.armed = True
             self.get_logger().info('first command: armed, flying')
         self.cmd = tuple(float(v) for v in msg.position)
-        self.cmd_arrival_ns = self.now_ns()
         self.cmd_age.reset()
         self.cmd_state = 'ok'
 

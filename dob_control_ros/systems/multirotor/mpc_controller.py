@@ -36,7 +36,6 @@ class MpcController(DobNode):
         self.latest = None                 # newest odometry sample (checked) and its message stamp
         self.estimates = {}                # observer.mode node: stamp -> d_hat
         self.prev = None                   # (sample, command) of the last controlled tick: the applied input
-        self.last_tick_ns = None
         # the watchdog's silence in this process's own running time: after a stall of the controller the queued
         # odometry is read before the watchdog can call it stale (nodes/common.AnswerWait)
         self.silence = AnswerWait(p['state_timeout_s'])
@@ -93,7 +92,6 @@ class MpcController(DobNode):
         if self.input_state != why:
             self.get_logger().error(f'odometry unusable ({why}): hover command', throttle_duration_sec=1.0)
         self.input_state = why
-        self.last_tick_ns = now_ns
         self.silence.reset()
         cmd = self.loop.hover(self.latest) if self.latest is not None else (0.0, 0.0, 0.0, self.mass * self.g)
         self.prev = None                  # the observer restarts from its estimate when odometry returns
@@ -122,7 +120,6 @@ class MpcController(DobNode):
         self.input_state = 'ok'
         res = self.loop.step(s, d_hat)
         self.prev = (s, res.command)
-        self.last_tick_ns = now
         self.silence.reset()
         d = np.zeros(3) if d_hat is None else d_hat
         self.publish(s.stamp_ns, res.command, {
