@@ -12,6 +12,7 @@ package_name = 'dob_control_ros'
 SHARED_SCRIPTS = [
     'mcap_recorder = dob_control_ros.nodes.recorder_node:main',
     'bag_player = dob_control_ros.nodes.player_node:main',
+    'container = dob_control_ros.nodes.container:main',
     'scenario_runner = dob_control_ros.runner:main',
     'offline_check = dob_control_ros.evaluation.checks:main',
 ]

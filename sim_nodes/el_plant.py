@@ -31,7 +31,8 @@ from dob_control_ros.systems.euler_lagrange import interface as iface
 from dob_control_ros.models.contact import PlaneContact
 from dob_control_ros.models.el import PhantomOmniModel
 from dob_control_ros.models.friction import StribeckFriction
-from dob_control_ros.nodes.common import (SIM_DONE_MARK, AnswerWait, DobNode, LoopStats, ParameterError, command_health,
+from dob_control_ros.nodes.common import (SIM_DONE_MARK, AnswerWait, DobNode, LatencyHistogram, LoopStats, ParameterError,
+                                          command_health,
                                           declare_parameters,
                                           latched_depth, latest_only_qos, monotonic_s, ns_to_stamp, reliable_qos,
                                           run_node, stamp_to_ns)
@@ -69,6 +70,7 @@ class ElPlant(DobNode):
         self.dist_amp = per_joint(p, 'disturbance.amplitudes', n)
         self.dist_w = per_joint(p, 'disturbance.frequencies', n)
         self.dist_phi = per_joint(p, 'disturbance.phases', n)
+        self.dist_on = bool(np.any(self.dist_amp != 0.0))     # no sinusoid: skip its sin() in every RK4 stage
         self.use_wrench = p['external_wrench.enabled']
         if self.use_wrench and not hasattr(self.model, 'jacobian'):
             raise ParameterError("parameter 'external_wrench.enabled' needs a model with a tip Jacobian (two_link)")
@@ -119,6 +121,9 @@ class ElPlant(DobNode):
         self.steps = 0
         self.h_max = p['step_period'] / p['integration_substeps']
         self.stats = LoopStats(p['step_period'])
+        # Command latency: wall time from publishing a state to the arrival of the command answering it.
+        self.latency = LatencyHistogram(p['step_period'])
+        self.published_wall_ns = {}          # the last 16 state stamps -> wall ns at publish
 
         pre = p['topic_prefix']
         qos = reliable_qos(latched_depth(p['step_period']), latched_history=True)
@@ -193,8 +198,11 @@ class ElPlant(DobNode):
         self.cmd = tau
         self.cmd_stamp_ns = now   # staleness from arrival: the plant's own clock
         self.cmd_state = 'ok'
+        answers = stamp_to_ns(msg.header.stamp)
+        sent = self.published_wall_ns.get(answers)
+        if sent is not None:
+            self.latency.add((now - sent) * 1e-9)
         if self.lockstep:
-            answers = stamp_to_ns(msg.header.stamp)
             self.cmd_history[answers] = (tau, now)
             if len(self.cmd_history) > 8:
                 self.cmd_history.pop(next(iter(self.cmd_history)))
@@ -247,7 +255,8 @@ class ElPlant(DobNode):
         """Physical disturbance torque except the commanded and the external-wrench torques."""
         tau = -self.friction.torque(qd)
         if t >= self.p['disturbance.start_s']:
-            tau = tau + self.dist_amp * np.sin(self.dist_w * t + self.dist_phi)
+            if self.dist_on:
+                tau = tau + self.dist_amp * np.sin(self.dist_w * t + self.dist_phi)
             if self.phantom_payload > 0.0 and isinstance(self.model, PhantomOmniModel):
                 tau = tau + self.model.payload_torque(q, self.phantom_payload)
         return tau
@@ -419,6 +428,9 @@ class ElPlant(DobNode):
     def publish_state(self, now_ns):
         stamp = ns_to_stamp(now_ns)
         self.prev_pub_ns, self.last_pub_ns = self.last_pub_ns, now_ns
+        self.published_wall_ns[now_ns] = self.now_ns()
+        if len(self.published_wall_ns) > 16:
+            self.published_wall_ns.pop(next(iter(self.published_wall_ns)))
         t = (now_ns - self.t0_ns) * 1e-9
         q, qd = [float(v) for v in self.q], [float(v) for v in self.qd]
         f_ext = self.latched_f_ext
@@ -461,6 +473,7 @@ class ElPlant(DobNode):
 
     def health(self):
         level, message, values = command_health(self.stats, self.rejected, self.cmd_state)
+        values.update(self.latency.summary())
         if self.lockstep:
             values['lockstep_waits'] = self.lockstep_waits
             if self.use_wrench:

@@ -15,7 +15,8 @@ are evaluated and reported (``timing_checks``, ``timing_passed``) but are not pa
 because on a loaded 2-core machine they measure the machine as much as the code; the benchmarks under
 benchmarks/ measure speed.
 
-A metric that is missing, null or NaN fails its check: a check that cannot fail is a defect.
+A metric that is missing, null or NaN fails its check: a check that cannot fail is a defect. A threshold set
+to null (in a scenario over its base file) removes that check; the run must keep at least one.
 Nested metrics are addressed with dots (``max_fallbacks.stop``).
 
 CLI:  offline_check <run_dir> [--no-plots] [--json PATH]
@@ -120,6 +121,8 @@ def evaluate(metrics, checks):
             metric, op = name[4:], '>='
         else:
             continue  # a setting, not a check
+        if threshold is None:
+            continue  # null in a scenario file removes its base file's check (e.g. a wall-clock run's sim duration)
         value = _number(_lookup(metrics, metric))
         thr = _number(threshold)
         if value is None or thr is None:

@@ -3,10 +3,13 @@ from dob_control_ros.evaluation.params import system_of
 
 
 def verdict_cell(rep):
-    """A suite table's checks cell: the verdict, and whether the (reported) wall-clock timing was met."""
+    """A suite table's checks cell: two verdicts, the physics (the checks) and the (reported) wall-clock
+    timing: 'PASS', 'PASS (timing missed)', 'FAIL (timing met)', 'FAIL (timing missed)'."""
+    timing_ok = rep.get('timing_passed', True)
     if not rep.get('passed'):
-        return 'FAIL'
-    return 'PASS' if rep.get('timing_passed', True) else 'PASS (timing missed)'
+        return 'FAIL (timing met)' if timing_ok and rep.get('timing_checks') else \
+            'FAIL' if not rep.get('timing_checks') else 'FAIL (timing missed)'
+    return 'PASS' if timing_ok else 'PASS (timing missed)'
 
 
 def fmt_sig(x, digits=3):

@@ -7,6 +7,8 @@ Coulomb F_c, static F_s, viscous F_v, Stribeck velocity v_s. It opposes the moti
 integrator does not chatter around qd = 0 (with v_eps much smaller than v_s the force-velocity curve is
 the seed's everywhere except in a band of width ~v_eps around zero velocity).
 """
+import math
+
 import numpy as np
 
 
@@ -24,13 +26,25 @@ class StribeckFriction:
             raise ValueError(f'friction Stribeck velocities must be > 0, got {self.vs}')
         if not self.v_eps > 0.0:
             raise ValueError(f'friction sign_velocity must be > 0, got {self.v_eps}')
+        try:
+            fc, fs, fv, vs = np.broadcast_arrays(self.fc, self.fs, self.fv, self.vs)
+        except ValueError:
+            self._per_joint = ()        # sizes that do not broadcast: numpy raises in torque(), as before
+        else:
+            self._per_joint = tuple(zip(fc.tolist(), (fs - fc).tolist(), fv.tolist(), (1.0 / vs).tolist()))
 
     def torque(self, qd):
-        """tau_friction(qd): the friction magnitude law of the seed (the plant applies its negative)."""
+        """tau_friction(qd): the friction magnitude law of the seed (the plant applies its negative), written
+        sgn (F_c + (F_s - F_c) e) + F_v qd. A joint vector of the model's size goes through scalar math: the
+        plant calls this 8 times per 2 kHz step, and numpy's per-call overhead on 6 elements made it 10 us
+        per call against 3.7 us (benchmarks/bench_plant_step.py)."""
         qd = np.asarray(qd, dtype=float)
-        sgn = np.tanh(qd / self.v_eps)
-        e = np.exp(-(qd / self.vs) ** 2)
-        return self.fc * sgn * (1.0 - e) + self.fs * sgn * e + self.fv * qd
+        if qd.ndim == 1 and qd.shape[0] == len(self._per_joint):
+            th, ex, ive = math.tanh, math.exp, 1.0 / self.v_eps
+            return np.array([th(v * ive) * (c + d * ex(-(v * iv) ** 2)) + w * v
+                             for v, (c, d, w, iv) in zip(qd.tolist(), self._per_joint)])
+        x = qd / self.vs
+        return np.tanh(qd / self.v_eps) * (self.fc + (self.fs - self.fc) * np.exp(-x * x)) + self.fv * qd
 
     @property
     def max_slope(self):

@@ -15,6 +15,7 @@ import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.duration import Duration
+from rclpy.task import Future
 from rclpy.node import Node
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterUninitializedException)
@@ -155,6 +156,42 @@ class LoopStats:
         return out
 
 
+class LatencyHistogram:
+    """Run-wide latency percentiles without per-sample storage: counts in BIN_S bins up to MAX_S (a longer
+    latency counts in the last bin). Used by the plants for the command latency: from the wall time the
+    state a command answers was published to the command's arrival."""
+    BIN_S = 1e-5
+    MAX_S = 0.05
+
+    def __init__(self, period_s):
+        self.period_s = float(period_s)
+        self.counts = np.zeros(int(round(self.MAX_S / self.BIN_S)) + 1, dtype=np.int64)
+        self.n = 0
+        self.within_period = 0
+        self.max_s = 0.0
+
+    def add(self, latency_s):
+        self.counts[min(max(int(latency_s / self.BIN_S), 0), self.counts.size - 1)] += 1
+        self.n += 1
+        self.within_period += latency_s <= self.period_s
+        if latency_s > self.max_s:
+            self.max_s = latency_s
+
+    def percentile_s(self, q):
+        """Upper edge of the bin holding the q-th percentile (None before any sample)."""
+        if self.n == 0:
+            return None
+        k = int(np.searchsorted(np.cumsum(self.counts), math.ceil(q / 100.0 * self.n)))
+        return (k + 1) * self.BIN_S
+
+    def summary(self, prefix='cmd_latency'):
+        if self.n == 0:
+            return {f'{prefix}_samples': 0}
+        return {f'{prefix}_samples': self.n, f'{prefix}_p50_us': 1e6 * self.percentile_s(50),
+                f'{prefix}_p99_us': 1e6 * self.percentile_s(99), f'{prefix}_max_us': 1e6 * self.max_s,
+                f'{prefix}_within_period_fraction': self.within_period / self.n}
+
+
 class AnswerWait:
     """How long a lockstep plant has waited for an answer, counted in its own running time: each check adds the
     wall time since the previous check, but at most ``max_gap_s``. A stall of this process (or of the whole
@@ -259,7 +296,7 @@ class DobNode(Node):
     """Base for our nodes: counted publishers, 1 Hz /diagnostics, final publish counts on exit."""
 
     def __init__(self, name):
-        super().__init__(name)
+        super().__init__(name, **(_composed_node_options or {}))
         self.published = {}
         self._publishers_for_ack = []
         self._diag_pub = self.create_counted_publisher(DiagnosticArray, DIAGNOSTICS, reliable_qos(10))
@@ -364,19 +401,49 @@ class StateTriggeredController(DobNode):
         return damping_torque(vel, self.damping, torque_limit)
 
 
+# Node options for the node being constructed in a composed process (nodes/container.py): each member
+# gets its own name remap and parameter file, which the process-wide arguments cannot give.
+_composed_node_options = None
+
+
+class composed_node_options:
+    """``with composed_node_options(cli_args): NodeClass()``: the DobNode built inside takes ``cli_args``
+    (``--ros-args -r __node:=NAME --params-file F``) as its own arguments, not the process's."""
+
+    def __init__(self, cli_args):
+        self.cli_args = list(cli_args)
+
+    def __enter__(self):
+        global _composed_node_options
+        _composed_node_options = {'cli_args': self.cli_args, 'use_global_arguments': False}
+        return self
+
+    def __exit__(self, *exc):
+        global _composed_node_options
+        _composed_node_options = None
+        return False
+
+
 def run_node(node_class, args=None):
-    """Entry-point body shared by every node: start, spin, shut down cleanly.
+    """Entry-point body shared by every node: start, spin, shut down cleanly (one node, this process)."""
+    run_nodes([(node_class, None)], args)
+
+
+def run_nodes(members, args=None):
+    """Start, spin and shut down one or several nodes in this process, on one executor. ``members``:
+    [(node_class, cli_args or None)]; cli_args (a composed process, nodes/container.py) are that node's own
+    ROS arguments (name remap, parameter file).
 
     Exit codes: 0 after SIGINT/SIGTERM or normal end, 2 for a bad parameter (message on stderr),
     or what ``on_shutdown`` returns. Optional node hooks:
       activation_wait_s    wait up to this long for every publisher to have a subscriber, then
       activate()           start the node's loop (create its timers); the ready mark comes after it;
       run(executor, stop)  the node's own main loop (return when done; ``stop`` is set on the first
-                           SIGINT/SIGTERM); default: spin until ``stop``;
+                           SIGINT/SIGTERM); default: spin until ``stop``; at most one member may have it;
       on_shutdown()        clean-up with the context still up (flush, close a bag); may return an
                            exit code;
       exit_report()        dict printed as the last stdout line (JSON): published/recorded counts
-                           for the runner's nothing-dropped check.
+                           for the runner's nothing-dropped check (a composed process: their sum last).
     Our own SIGINT/SIGTERM handling: rclpy's would shut the context down at once, and an exception
     raised inside a callback can be swallowed by native code (CasADi turns it into a solver
     status). The first signal sets a flag checked between executor waits; a second one raises
@@ -391,35 +458,49 @@ def run_node(node_class, args=None):
         stop.set()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, request_stop)
-    node = None
+    nodes = []
+    building = members[0][0].__name__
     code = 0
     try:
-        node = node_class()
+        for node_class, cli_args in members:
+            building = node_class.__name__
+            if cli_args is None:
+                nodes.append(node_class())
+            else:
+                with composed_node_options(cli_args):
+                    nodes.append(node_class())
+        own_loops = [n for n in nodes if hasattr(n, 'run')]
+        if len(own_loops) > 1:
+            raise ParameterError('cannot compose ' + ', '.join(n.get_name() for n in own_loops)
+                                 + ': each runs its own main loop (run them as separate processes)')
         # Move everything built so far (modules, messages, models) out of the collector's reach: a
         # full collection over them paused the 1 kHz nodes here for 50-150 ms every ~0.5 s.
         gc.collect()
         gc.freeze()
-        executor = make_executor(getattr(node, 'events_executor', False))
-        executor.add_node(node)
-        wait_s = float(getattr(node, 'activation_wait_s', 0.0))
+        executor = make_executor(any(getattr(n, 'events_executor', False) for n in nodes))
+        for node in nodes:
+            executor.add_node(node)
+        wait_s = max(float(getattr(n, 'activation_wait_s', 0.0)) for n in nodes)
         if wait_s > 0.0:
             # Start the loop only once every publisher has a subscriber (the recorder subscribes to all of
             # a node's topics once it has discovered the node): under load DDS discovery took 3.5 s here,
             # and what a 1 kHz node publishes before then would be lost to the bag.
             deadline = time.monotonic() + wait_s
-            while not stop.is_set() and time.monotonic() < deadline and not node.all_publishers_matched():
+            while not stop.is_set() and time.monotonic() < deadline and \
+                    not all(n.all_publishers_matched() for n in nodes if getattr(n, 'activation_wait_s', 0.0)):
                 executor.spin_once(timeout_sec=0.05)
-        if hasattr(node, 'activate'):
-            node.activate()
-        print(f'{READY_MARK} {node.get_name()}', flush=True)
-        print(f'{PUBLISHES_MARK} {json.dumps(sorted(getattr(node, "published", {})))}', flush=True)
-        if hasattr(node, 'run'):
-            node.run(executor, stop)
+        for node in nodes:
+            if hasattr(node, 'activate'):
+                node.activate()
+        for node in nodes:
+            print(f'{READY_MARK} {node.get_name()}', flush=True)
+            print(f'{PUBLISHES_MARK} {json.dumps(sorted(getattr(node, "published", {})))}', flush=True)
+        if own_loops:
+            own_loops[0].run(executor, stop)      # it spins the executor: the other members run with it
         else:
-            while not stop.is_set() and rclpy.ok():
-                executor.spin_once(timeout_sec=0.1)
+            spin_until_stop(executor, nodes[0], stop)
     except ParameterError as exc:
-        print(f'[{node_class.__name__}] refusing to start: {exc}', file=sys.stderr, flush=True)
+        print(f'[{building}] refusing to start: {exc}', file=sys.stderr, flush=True)
         code = EXIT_BAD_PARAMETER
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -428,15 +509,46 @@ def run_node(node_class, args=None):
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         # The loop has ended: the runner may stop the next node while this one flushes (runner/launch.py).
-        print(f'{STOP_MARK} {node.get_name() if node is not None else node_class.__name__}', flush=True)
-        if node is not None:
+        for name in ([n.get_name() for n in nodes] or [building]):
+            print(f'{STOP_MARK} {name}', flush=True)
+        reports = []
+        for node in nodes:
             if hasattr(node, 'on_shutdown'):
                 code = node.on_shutdown() or code
             if hasattr(node, 'exit_report'):
-                print(json.dumps(node.exit_report()), flush=True)
+                reports.append(node.exit_report())
+                print(json.dumps(reports[-1]), flush=True)
+        if len(reports) > 1:
+            # The runner reads the last line: what the members published, summed per topic.
+            total = {}
+            for r in reports:
+                for topic, cnt in r.get('published', {}).items():
+                    total[topic] = total.get(topic, 0) + cnt
+            print(json.dumps({'node': 'container', 'published': total, 'members': [r['node'] for r in reports],
+                              'cpu_s': time.process_time()}), flush=True)
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
     sys.exit(code)
+
+
+def spin_until_stop(executor, node, stop, poll_s=0.1):
+    """Spin until ``stop`` is set (checked every ``poll_s`` by a timer of ``node``) or the context ends. The
+    executor's own loop runs meanwhile: a spin_once() per callback cost ~10 % of a composed 2 kHz process in
+    Python (py-spy, arm_free_cnric_composed)."""
+    done = Future()
+
+    def poll():
+        if stop.is_set() and not done.done():
+            done.set_result(True)
+    timer = node.create_timer(poll_s, poll)
+    try:
+        # Always with a timeout: rclpy Jazzy's EventsExecutor never returns from spin_until_future_complete()
+        # without one, even once the future is done (measured here).
+        while not done.done() and rclpy.ok():
+            executor.spin_until_future_complete(done, timeout_sec=1.0)
+    finally:
+        node.destroy_timer(timer)
 
 
 def monotonic_s():

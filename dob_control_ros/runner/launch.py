@@ -124,32 +124,52 @@ def start_recorder(run):
         yaml.safe_dump(run.params, f, sort_keys=False)
 
 
+CONTAINER_MODULE = 'dob_control_ros.nodes.container'
+CONTAINER_NAME = 'container'
+
+
 def start_nodes(run):
     """The nodes in the listed order, each once the previous one is ready (constructed, parameters accepted,
     solver built), so the plant and the leader start moving only when the controller can act: scenario
-    time 0 is when the last node is ready."""
+    time 0 is when the last node is ready. The nodes of ``composed`` run in one process (nodes/container.py),
+    started where the first of them is listed."""
     modules = systems.node_modules()
     nodes = list(run.runner['nodes'])
+    composed = list(run.runner.get('composed') or [])
     gaps = run.runner.get('start_gaps_s')
+    params_file = str(run.run_dir / 'params.yaml')
     for node in nodes:
         if node not in modules:
             raise SystemExit(f"scenario {run.runner['scenario']}: unknown node {node!r}; known: {sorted(modules)}")
-        proc = Proc(node, [sys.executable, '-m', modules[node], '--ros-args', '-r', f'__node:={node}',
-                           '--params-file', str(run.run_dir / 'params.yaml')],
-                    run.run_dir / 'logs' / f'{node}.log', run.env)
+        if node in composed[1:]:
+            continue                  # started with the first member of the composed process
+        if node in composed:
+            proc = Proc(CONTAINER_NAME, [sys.executable, '-m', CONTAINER_MODULE, '--params-file', params_file,
+                                         '--nodes', ','.join(composed)],
+                        run.run_dir / 'logs' / f'{CONTAINER_NAME}.log', run.env, members=composed)
+        else:
+            proc = Proc(node, [sys.executable, '-m', modules[node], '--ros-args', '-r', f'__node:={node}',
+                               '--params-file', params_file],
+                        run.run_dir / 'logs' / f'{node}.log', run.env)
         run.procs.append(proc)
         t_wait = time.monotonic()
         while not proc.ready():
             if not proc.alive():
                 break   # reported as a node failure
             if time.monotonic() - t_wait > READY_TIMEOUT_S:
-                raise RuntimeError(f'{node} not ready within {READY_TIMEOUT_S:g} s:\n{proc.tail()}')
+                raise RuntimeError(f'{proc.name} not ready within {READY_TIMEOUT_S:g} s:\n{proc.tail()}')
             time.sleep(0.05)
-        run.say(f'  {node} ready ({time.monotonic() - t_wait:.1f} s)')
+        run.say(f"  {proc.name}{' (' + ', '.join(proc.members) + ')' if len(proc.members) > 1 else ''} "
+                f'ready ({time.monotonic() - t_wait:.1f} s)')
         # Let the recorder discover and subscribe to this node's topics before the next starts (a late
         # subscriber receives the publishers' whole history at once).
         time.sleep(float(gaps[nodes.index(node)]) if isinstance(gaps, list) and len(gaps) == len(nodes)
                    else float(run.runner.get('start_gap_s', 0.0)))
+
+
+def _sim_done(run):
+    """Every plant with a simulated duration has reached it (in whichever process it runs)."""
+    return all(p.sim_done(n) for p in run.procs for n in p.members if n in run.sim_nodes)
 
 
 def _note_failures(run, t_fail, grace):
@@ -178,8 +198,7 @@ def supervise(run, quiet):
                 break
         if elapsed >= run.duration:
             break
-        waiting = [p for p in run.procs if p.name in run.sim_nodes]
-        if waiting and all(p.sim_done() for p in waiting):
+        if run.sim_nodes and any(n in run.sim_nodes for p in run.procs for n in p.members) and _sim_done(run):
             break
         if elapsed - last_print >= (1.0 if tty else 5.0):
             last_print = elapsed
@@ -274,7 +293,7 @@ def runner_metrics(run):
     extra = {'dropped_messages': sum(dropped.values()), 'node_failures': len(run.failures),
              'recorder_exit_code': run.rec_code,
              # 1: every plant with a simulated duration reached it (0: the wall-clock cap or a stop came first)
-             'sim_duration_reached': (int(all(p.sim_done() for p in run.procs if p.name in run.sim_nodes))
+             'sim_duration_reached': (int(_sim_done(run))
                                       if run.sim_nodes else None)}
     with open(run.run_dir / 'runner_metrics.json', 'w') as f:
         json.dump(extra, f)
@@ -321,9 +340,12 @@ def print_summary(report, run_dir):
     _, kind = systems.scenario_kind(str(report['params'][RUNNER_SECTION]['ros__parameters'].get('system', 'wmr')))
     print('\n' + ' | '.join(f'{label} {fmt(m[k] * scale) if isinstance(m.get(k), (int, float)) else "-"}'
                             for label, k, scale in kind.summary))
-    timing = ('' if not report.get('timing_checks') else
-              '  (timing met)' if report.get('timing_passed') else '  (timing missed: see above)')
-    print(f"\n{'PASSED' if report['passed'] else 'FAILED'}: {report.get('scenario')}{timing}")
+    # Two verdicts: the physics (the checks: the run's verdict) and the wall-clock timing (reported): a run that
+    # is right but late says so, and one that is on time but wrong fails.
+    timing = ('timing not checked' if not report.get('timing_checks') else
+              'timing met' if report.get('timing_passed') else 'timing MISSED (see above)')
+    print(f"\n{'PASSED' if report['passed'] else 'FAILED'}: {report.get('scenario')}  "
+          f"(physics {'pass' if report['passed'] else 'FAIL'}, {timing})")
     print(f'  bag     {run_dir}')
     print(f'  report  {run_dir / "report.json"}')
     if report.get('plots'):

@@ -23,8 +23,9 @@ def ros_env(domain_id=None):
 class Proc:
     """One child process with its log file."""
 
-    def __init__(self, name, argv, log_path, env):
+    def __init__(self, name, argv, log_path, env, members=None):
         self.name = name
+        self.members = list(members) if members else [name]   # the scenario nodes it runs (a container: several)
         self.log_path = log_path
         self.log = open(log_path, 'w')
         self.popen = subprocess.Popen(argv, stdout=self.log, stderr=subprocess.STDOUT, env=env,
@@ -34,8 +35,10 @@ class Proc:
         return self.popen.poll() is None
 
     def ready(self):
-        """The node printed its ready line (nodes/common.py run_node)."""
-        return self._printed(READY_MARK)
+        """Every node of the process printed its ready line (nodes/common.py run_nodes)."""
+        if len(self.members) == 1:
+            return self._printed(READY_MARK)
+        return self._printed_all(f'{READY_MARK} {m}\n' for m in self.members)
 
     def stopping(self):
         """The node's loop has ended (it printed its stopping line; it may still be flushing)."""
@@ -46,19 +49,21 @@ class Proc:
         if self.alive():
             self.popen.send_signal(signal.SIGINT)
 
-    def sim_done(self):
-        """A plant with sim_duration_s printed that its simulated time reached it."""
-        return self._printed(SIM_DONE_MARK)
+    def sim_done(self, node=None):
+        """A plant with sim_duration_s (``node``, in a composed process) printed that its simulated time
+        reached it."""
+        return self._printed(SIM_DONE_MARK if node is None or len(self.members) == 1 else f'{SIM_DONE_MARK} {node} ')
 
     def published_topics(self):
-        """The topics the node said it publishes (its publishes line), or [] before it printed it."""
+        """The topics the process's nodes said they publish (their publishes lines), or [] before."""
+        out = []
         try:
             for line in Path(self.log_path).read_text().splitlines():
                 if line.startswith(PUBLISHES_MARK):
-                    return json.loads(line[len(PUBLISHES_MARK):])
+                    out += [t for t in json.loads(line[len(PUBLISHES_MARK):]) if t not in out]
         except (OSError, ValueError):
             pass
-        return []
+        return out
 
     def subscribed_topics(self):
         """The recorder's subscriptions so far (its "subscribed to '<topic>'" log lines)."""
@@ -66,6 +71,13 @@ class Proc:
             return set(re.findall(r"subscribed to '([^']+)'", Path(self.log_path).read_text()))
         except OSError:
             return set()
+
+    def _printed_all(self, marks):
+        try:
+            text = Path(self.log_path).read_text()
+        except OSError:
+            return False
+        return all(m in text for m in marks)
 
     def _printed(self, mark):
         try:

@@ -14,6 +14,8 @@ RUNNER_KEYS = {
     'abstract': 'true: a base shared by several scenarios, not a run',
     'system': 'the scenario kind (systems registry)',
     'nodes': 'the nodes to start, in order',
+    'composed': 'nodes (of `nodes`) run in one process on one executor (nodes/container.py); the rest each in '
+                'its own',
     'duration_s': 'wall-clock duration (the cap for plants with sim_duration_s)',
     'record_topics': 'topics to record (default: the kind\'s topic map)',
     'start_gap_s': 'pause after each node is ready',
@@ -122,6 +124,11 @@ def validate_merged(params, where):
     for node in runner['nodes']:
         if node not in modules:
             raise _unknown(f'{where}: {RUNNER_SECTION}.nodes', node, modules, 'node')
+    composed = runner.get('composed') or []
+    if not isinstance(composed, list) or len(composed) == 1 or len(set(composed)) != len(composed) \
+            or any(n not in runner['nodes'] for n in composed):
+        raise ScenarioError(f'{where}: {RUNNER_SECTION}.composed must list two or more distinct nodes of '
+                            f"{RUNNER_SECTION}.nodes {runner['nodes']}, got {composed!r}")
     shared = runner.get('share_sections') or {}
     if not isinstance(shared, dict) or any(d not in modules or s not in params for d, s in shared.items()):
         raise ScenarioError(f'{where}: {RUNNER_SECTION}.share_sections must map node names to sections of the '

@@ -27,7 +27,7 @@ from dob_control_ros.evaluation.report import fmt_sig as _e, runs_of_kind, verdi
 from dob_control_ros.systems.arm_cnric.loops import CnricLoop
 from dob_control_ros.systems.arm_cnric.schema import CNRIC_PARAMS, cnric_from_params
 from dob_control_ros.systems.euler_lagrange import interface as iface
-from dob_control_ros.systems.euler_lagrange.checks import applied_vs_commanded, plant_diagnostics
+from dob_control_ros.systems.euler_lagrange.checks import PLANT_LATENCY_METRICS, applied_vs_commanded, plant_diagnostics
 from dob_control_ros.systems.euler_lagrange.schema import PLANT_PARAMS, make_model, per_joint, reference_from_params
 
 QP_ACTIVE_TOL = 1e-6          # N m
@@ -45,7 +45,7 @@ METRICS = loop_timing_names('control') + loop_timing_names('plant') + loop_timin
     'contact_break_force_n', 'contact_broken', 'plant_sim_time_lag_s', 'sim_time_s', 'wall_time_s',
     'sim_to_wall_ratio', 'replay_max_abs_diff', 'replay_error', 'replay_compared', 'replay_missing_states',
     'applied_compared', 'applied_delay_zero_fraction', 'applied_delay_one_fraction', 'applied_unmatched_fraction',
-    'plant_command_rejections', 'plant_lockstep_waits', 'plant_wrench_timeouts')
+    'plant_command_rejections', 'plant_lockstep_waits', 'plant_wrench_timeouts') + PLANT_LATENCY_METRICS
 
 
 def telemetry(msgs, prefix):

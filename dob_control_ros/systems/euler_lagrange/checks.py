@@ -29,6 +29,13 @@ from dob_control_ros.systems.euler_lagrange.loops import ElObserverLoop, JointSa
 from dob_control_ros.systems.euler_lagrange.schema import (CTC_PARAMS, PLANT_PARAMS, TELEOP_PARAMS, make_model,
                                                            observer_from_params, reference_from_params)
 
+# The plant's command latency (its /diagnostics; nodes/common.LatencyHistogram): from publishing a state to the
+# arrival of the command that answers it, over the whole run; metrics 'plant_<key>'.
+PLANT_LATENCY_KEYS = ('cmd_latency_samples', 'cmd_latency_p50_us', 'cmd_latency_p99_us', 'cmd_latency_max_us',
+                      'cmd_latency_within_period_fraction')
+PLANT_LATENCY_METRICS = tuple('plant_' + k for k in PLANT_LATENCY_KEYS)
+
+
 # Every metric the computes give (ScenarioKind.metrics: a check on another name is refused before launch);
 # joint<i>: the observed joints by number (the PHANToM's 1 and 3, a URDF arm's 1..n).
 CTC_METRICS = loop_timing_names('control') + loop_timing_names('plant') + loop_timing_names('plant_received') + (
@@ -37,12 +44,12 @@ CTC_METRICS = loop_timing_names('control') + loop_timing_names('plant') + loop_t
     'plant_sim_time_lag_s', 'applied_compared', 'applied_delay_zero_fraction', 'applied_delay_one_fraction',
     'applied_unmatched_fraction', 'observer_replay_max_abs_diff', 'observer_replay_compared',
     'observer_replay_missing_states', 'observer_replay_error', 'plant_command_rejections', 'plant_lockstep_waits',
-    'plant_wrench_timeouts')
+    'plant_wrench_timeouts') + PLANT_LATENCY_METRICS
 TELEOP_METRICS = tuple(f'{name}_{side}' for side in ('master', 'slave') for name in (
     *loop_timing_names('control'), *loop_timing_names('plant'),
     'disturbance_rms', 'estimation_error_rms', 'estimation_error_max', 'input_rejections', 'plant_command_rejections',
     'plant_lockstep_waits', 'plant_wrench_timeouts', 'controller_replay_max_abs_diff', 'observer_replay_max_abs_diff',
-    'controller_replay_error', 'observer_replay_error')) + (
+    'controller_replay_error', 'observer_replay_error', *PLANT_LATENCY_METRICS)) + (
     'duration_s', 'window_start_s', 'settled_start_s', 'window_end_s', 'observer', 'position_error_final',
     'position_error_rms', 'position_error_rms_x1', 'position_error_rms_x2', 'position_error_rms_settled',
     'position_error_rms_settled_x1', 'position_error_rms_settled_x2', 'force_error_rms', 'operator_stale_updates')
@@ -122,6 +129,9 @@ def plant_diagnostics(msgs, node, until_ns):
         return {'plant_command_rejections': None}
     rej = sum(int(float(v)) for k, v in last.items() if k.startswith('rejected_'))
     out = {'plant_command_rejections': rej}
+    for key in PLANT_LATENCY_KEYS:
+        if key in last:
+            out['plant_' + key] = float(last[key])
     if 'lockstep_waits' in last:
         out['plant_lockstep_waits'] = int(float(last['lockstep_waits']))
     if 'lockstep_wrench_timeouts' in last:
@@ -204,6 +214,9 @@ def compute_ctc(run_dir, params, msgs, cfg):
     metrics['message_counts'] = counts
     for topic_name, c in counts.items():
         metrics['message_count_' + topic_name.lstrip('/').replace('/', '_')] = c
+    # The plant's counters and command latency, from its last /diagnostics before the controller's last state
+    # reached the recorder (the controller stops first).
+    metrics.update(plant_diagnostics(msgs, robot, int(states[-1][0])))
     rep = replay_ctc_observer(cp, nom, msgs, prefix)
     series_rerun = rep.pop('observer_replay_estimates', {})
     metrics.update(rep)
