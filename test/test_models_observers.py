@@ -254,3 +254,20 @@ def test_no_dob_baseline_estimates_exactly_zero_and_keeps_no_state():
     obs.advance(xi, [0.3, 0.2], 0.05, xi + 0.01)
     assert obs.estimate(xi) == 0.0 and obs.estimate_state(xi) is None
     assert obs.state().size == 0
+
+
+def test_butterworth_and_filter_equal_scipy_signal():
+    """models/disturbances.py's own 2nd-order Butterworth and IIR filter (the plants no longer import
+    scipy.signal) give scipy.signal.butter / lfilter's numbers: the recorded noise sequences are unchanged."""
+    import scipy.signal
+    from dob_control_ros.models.disturbances import butter2_lowpass, lfilter2
+    rng = np.random.default_rng(5)
+    for wn in (0.004, 0.02, 0.1, 0.5, 0.9):
+        b, a = butter2_lowpass(wn)
+        b_ref, a_ref = scipy.signal.butter(2, wn)
+        assert np.allclose(b, b_ref, rtol=1e-12, atol=1e-15) and np.allclose(a, a_ref, rtol=1e-12, atol=1e-15), wn
+        x, zi = rng.standard_normal(3000), rng.standard_normal(2)
+        y, zf = lfilter2(b, a, x, zi)
+        y_ref, zf_ref = scipy.signal.lfilter(b_ref, a_ref, x, zi=zi)
+        scale = np.max(np.abs(y_ref))     # round-off grows with the gain at low cut-offs: measured 3e-11 relative
+        assert np.max(np.abs(y - y_ref)) < 1e-9 * scale and np.max(np.abs(zf - zf_ref)) < 1e-9 * scale, wn

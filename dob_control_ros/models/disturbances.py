@@ -7,7 +7,6 @@ can be reproduced and the plant can publish the exact value it applied.
 import math
 
 import numpy as np
-import scipy.signal
 
 
 class HarmonicDisturbance:
@@ -45,6 +44,33 @@ class SmoothSquareDisturbance:
         return abs(self.amplitude)
 
 
+def butter2_lowpass(wn):
+    """(b, a) of the 2nd-order digital Butterworth low-pass at normalised cut-off wn (1 = Nyquist): the bilinear
+    transform of s^2 + sqrt(2) s + 1 with the cut-off pre-warped, K = tan(pi wn / 2). What scipy.signal.butter(2,
+    wn) gives (test_models_observers.py checks it to 1e-12); written here so that the plants need not import
+    scipy.signal (1.4 s of the WMR plant's 1.7 s start-up)."""
+    k = math.tan(0.5 * math.pi * wn)
+    norm = 1.0 / (1.0 + math.sqrt(2.0) * k + k * k)
+    b0 = k * k * norm
+    return (np.array([b0, 2.0 * b0, b0]),
+            np.array([1.0, 2.0 * (k * k - 1.0) * norm, (1.0 - math.sqrt(2.0) * k + k * k) * norm]))
+
+
+def lfilter2(b, a, x, zi):
+    """A 2nd-order IIR filter over x from the state zi (direct form II transposed, as scipy.signal.lfilter with
+    a[0] = 1): (y, final state)."""
+    b0, b1, b2 = (float(v) for v in b)
+    a1, a2 = float(a[1]), float(a[2])
+    z0, z1 = float(zi[0]), float(zi[1])
+    y = np.empty(len(x))
+    for i, xi in enumerate(np.asarray(x, dtype=float).tolist()):
+        yi = b0 * xi + z0
+        z0 = b1 * xi - a1 * yi + z1
+        z1 = b2 * xi - a2 * yi
+        y[i] = yi
+    return y, np.array([z0, z1])
+
+
 class BandLimitedNoise:
     """Gaussian white noise through a 2nd-order Butterworth low-pass, scaled to the requested
     standard deviation and clipped to +/- bound (the seed's 'Gaussian noise (limited amplitude)').
@@ -60,9 +86,9 @@ class BandLimitedNoise:
         if not (0.0 < bandwidth_hz < nyquist):
             raise ValueError(f'noise bandwidth must be in (0, {nyquist:g}) Hz, got {bandwidth_hz}')
         self.std, self.bound, self.grid_dt, self.block = float(std), float(bound), float(grid_dt), int(block)
-        self._b, self._a = scipy.signal.butter(2, bandwidth_hz / nyquist)
+        self._b, self._a = butter2_lowpass(bandwidth_hz / nyquist)
         # Output std of the filter for unit white input: sqrt(sum h^2) over the impulse response.
-        impulse = scipy.signal.lfilter(self._b, self._a, np.r_[1.0, np.zeros(20000)])
+        impulse, _ = lfilter2(self._b, self._a, np.r_[1.0, np.zeros(20000)], np.zeros(2))
         self._gain = 1.0 / math.sqrt(float(np.sum(impulse ** 2)))
         self._rng = np.random.default_rng(seed)
         self._zi = np.zeros(2)
@@ -71,7 +97,7 @@ class BandLimitedNoise:
     def _extend(self, n_needed):
         while self._values.size < n_needed:
             white = self._rng.standard_normal(self.block)
-            out, self._zi = scipy.signal.lfilter(self._b, self._a, white, zi=self._zi)
+            out, self._zi = lfilter2(self._b, self._a, white, self._zi)
             self._values = np.concatenate([self._values, np.clip(self.std * self._gain * out,
                                                                  -self.bound, self.bound)])
 

@@ -23,7 +23,6 @@ start of the next tick, where the true dt is known; the arithmetic is the same.
 import math
 
 import numpy as np
-import scipy.signal
 
 
 def _s_and_grad(xi):
@@ -147,7 +146,9 @@ class HarmonicDisturbanceObserver:
                 raise ValueError(f'dob2 poles: need {n} values (2 per frequency), got {poles.size}')
             if np.any(poles >= 0.0) or len(set(np.round(poles, 9))) != n:
                 raise ValueError(f'dob2 poles must be distinct and < 0, got {list(poles)}')
-            # Observer gain by duality: eig(W^T - C^T L^T) = poles.
+            # Observer gain by duality: eig(W^T - C^T L^T) = poles. Imported here: scipy.signal costs 1.4 s of
+            # import, and the plant and the leader load this module only for its names.
+            import scipy.signal
             L = scipy.signal.place_poles(self.W.T, self.C.T, poles).gain_matrix.T
         else:
             L = np.asarray(gain, dtype=float).reshape(n, 1)

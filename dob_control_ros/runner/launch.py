@@ -159,8 +159,9 @@ def start_nodes(run):
             if time.monotonic() - t_wait > READY_TIMEOUT_S:
                 raise RuntimeError(f'{proc.name} not ready within {READY_TIMEOUT_S:g} s:\n{proc.tail()}')
             time.sleep(0.05)
+        proc.ready_s = time.monotonic() - t_wait      # exec to ready (benchmarks/bench_node_footprint.py)
         run.say(f"  {proc.name}{' (' + ', '.join(proc.members) + ')' if len(proc.members) > 1 else ''} "
-                f'ready ({time.monotonic() - t_wait:.1f} s)')
+                f'ready ({proc.ready_s:.1f} s)')
         # Let the recorder discover and subscribe to this node's topics before the next starts (a late
         # subscriber receives the publishers' whole history at once).
         time.sleep(float(gaps[nodes.index(node)]) if isinstance(gaps, list) and len(gaps) == len(nodes)
