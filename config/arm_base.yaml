@@ -25,11 +25,14 @@ scenario_runner:
       max_replay_max_abs_diff: 1.0e-6     # the offline re-run reproduces the controller: exactly (0) without a QP;
                                           # ProxSuite objects given identical problems can differ by ~3e-9
     timing_checks:                        # wall clock: reported, not part of the verdict (evaluation/checks.py)
-      # 2 kHz loop. The issue's target is >= 99 % of ticks on time; this 2-core VM sustains 730-1530 Hz
-      # with 10-96 % on time (README: a Python + DDS ping-pong costs ~0.6 ms per tick here). In lockstep a slow
-      # loop slows the simulated robot, not the physics.
-      min_control_rate_hz: 600.0
-      min_control_on_time_fraction: 0.4   # ticks <= 2 periods after the previous one
+      # 2 kHz loop. The issue's target is >= 99 % of ticks on time; this 2-core VM sustains 1065-1147 Hz with
+      # 77-82 % on time on an idle host (arm_free_cnric, 6 s simulated, two runs; 690-780 Hz and 11-30 % with a
+      # second process busy). The plant and controller ticks alone take ~540-880 us of CPU per period
+      # (benchmarks/bench_arm_tick.py; README: real-time loops). In lockstep a slow loop slows the simulated
+      # robot, not the physics. Floors: 0.8x the idle minimum.
+      min_control_rate_hz: 850.0
+      min_control_on_time_fraction: 0.6   # ticks <= 2 periods after the previous one
+      max_plant_cmd_latency_p99_us: 4500.0   # state published -> its answer at the plant: measured 3150-3720 us
 
 arm_plant:
   ros__parameters:

@@ -6,7 +6,7 @@
 scenario_runner:
   ros__parameters:
     base: arm_free_cnric.yaml
-    description: "UR5-class arm, free motion, C-NRIC, plant free-running on its 2 kHz wall-clock timer (processes)"
+    description: "UR5-class arm, free motion, C-NRIC, plant free-running on its 2 kHz wall-clock timer (processes); fails its physics checks here (README: real-time loops)"
     duration_s: 12.0
     checks:
       min_sim_duration_reached: null      # no simulated duration: the run lasts duration_s of wall clock

@@ -3,7 +3,7 @@
 scenario_runner:
   ros__parameters:
     base: el_phantom_ndob.yaml
-    description: "PHANToM Omni joints 1+3, CTC + NDOB, plant free-running on its 1 kHz wall-clock timer (processes)"
+    description: "PHANToM Omni joints 1+3, CTC + NDOB, plant free-running on its 1 kHz wall-clock timer (processes); fails its physics checks here (README: real-time loops)"
     duration_s: 20.0
     checks:
       min_sim_duration_reached: null      # no simulated duration: the run lasts duration_s of wall clock
