@@ -16,6 +16,8 @@ arm_plant:
   ros__parameters:
     clock: wall
     lockstep: false
+    max_step_s: 0.05                 # integrate the real interval since the last tick (the base's one period, right
+                                     # for lockstep, dropped time at every late tick: the robot lagged its reference)
     sim_duration_s: 0.0
     cmd_timeout_s: 0.05
 arm_controller:

@@ -2,5 +2,5 @@
 scenario_runner:
   ros__parameters:
     base: el_phantom_ndob_wallclock.yaml
-    description: "PHANToM Omni joints 1+3, CTC + NDOB, free-running 1 kHz, controller and plant composed; fails its physics checks here (README: real-time loops)"
+    description: "PHANToM Omni joints 1+3, CTC + NDOB, free-running 1 kHz, controller and plant composed"
     composed: [phantom_controller, phantom_plant]
