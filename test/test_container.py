@@ -119,3 +119,31 @@ def test_friction_scalar_path_equals_the_vector_law():
     batch = rng.normal(0.0, 0.1, (5, 6))          # a 2-D batch takes the numpy path
     assert np.allclose(fr.torque(batch), np.array([fr.torque(r) for r in batch]), atol=1e-14)
     assert math.isclose(float(fr.torque(np.zeros(6))[0]), 0.0)
+
+
+def test_run_nodes_refuses_two_members_with_their_own_main_loop(tmp_path):
+    """Only one member may drive the executor (its run()); two would each spin it: refused with exit 2, and every
+    member built so far is shut down cleanly (stop marks printed)."""
+    script = tmp_path / 'two_loops.py'
+    script.write_text(
+        'from dob_control_ros.nodes.common import DobNode, run_nodes\n'
+        'class A(DobNode):\n'
+        '    def __init__(self):\n'
+        '        super().__init__("loop_a")\n'
+        '    def run(self, executor, stop):\n'
+        '        pass\n'
+        'class B(A):\n'
+        '    def __init__(self):\n'
+        '        DobNode.__init__(self, "loop_b")\n'
+        'run_nodes([(A, None), (B, None)])\n')
+    from dob_control_ros.runner.process import ros_env
+    p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60,
+                       env=ros_env(unique_domain()))
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert 'cannot compose loop_a, loop_b' in p.stderr
+    assert 'stopping: loop_a' in p.stdout and 'stopping: loop_b' in p.stdout
+
+
+def unique_domain():
+    from ros_harness import unique_domain_id
+    return unique_domain_id()
