@@ -96,19 +96,55 @@ def test_rollout_is_the_docstring_euler_model():
 # ------------------------------------------------------------------------------------- deadline callback
 def test_a_passed_deadline_stops_every_solver_at_its_first_iteration():
     """With the deadline already passed, the iteration callback stops each attempt before its first iteration:
-    cold tick = IPOPT then relaxed IPOPT, next tick warm from the kept iterate = qrqp, IPOPT, relaxed IPOPT;
-    all 'User_Requested_Stop', zero iterations, command stop (IPOPT's own max_wall_time would report
-    Maximum_WallTime_Exceeded, an unstopped SQP would converge)."""
+    cold tick = IPOPT then relaxed IPOPT, next tick warm from the kept iterate = qrqp, IPOPT, then the relaxed
+    solve resumed from the previous tick's relaxed iterate by the SQP; all 'User_Requested_Stop', zero iterations,
+    command stop (IPOPT's own max_wall_time would report Maximum_WallTime_Exceeded, an unstopped SQP would
+    converge)."""
     mpc = make(6, time_budget_fraction=1e-9)
     res = mpc.solve([0.5, 0.3], 0.2, U_R, 0.1)
     assert res.status == 'ipopt: User_Requested_Stop | relaxed ipopt: User_Requested_Stop'
     assert (res.fallback, res.iterations, res.solver_used) == ('stop', 0, '')
     res = mpc.solve([0.5, 0.3], 0.2, U_R, 0.1)
     assert res.status == ('sqp_qrqp: User_Requested_Stop; ipopt: User_Requested_Stop'
-                          ' | relaxed ipopt: User_Requested_Stop')
+                          ' | relaxed sqp_qrqp (resumed): User_Requested_Stop')
     assert (res.fallback, res.iterations) == ('stop', 0)
     np.testing.assert_array_equal(res.command, [0.0, 0.0])
     assert mpc.counters['retries'] == 1 and mpc.counters['stop'] == 2
+
+
+class _SlowClock:
+    """perf_counter() of a machine where every look at the clock costs ``step`` seconds: each solver iteration
+    (the deadline callback reads the clock once) takes a fixed share of the budget, deterministically."""
+
+    def __init__(self, step):
+        self.t, self.step = 0.0, step
+
+    def perf_counter(self):
+        self.t += self.step
+        return self.t
+
+
+def test_a_machine_too_slow_for_a_cold_solve_is_not_stopped_for_good(monkeypatch):
+    """The seed-000 closed loop (N = 80, leader circle, follower from (-0.6, -0.8)) on a machine where no cold
+    solve fits in the 20 ms budget (3 ms per clock read: ~6 solver iterations per attempt). Before, every tick
+    started the relaxed solve cold again and the robot stayed stopped while the leader drove away (a fresh-clone
+    run of wmr_dob1_noise_n80: 86 % of ticks 'stop', 2.4 m error): 80 of 80 ticks 'stop' here, error 2.03 m. Now
+    the stopped controller resumes the relaxed solve from its last iterate with the SQP, and tracks again:
+    measured 10 stops, all but 2 in the first 60 ticks, final error 0.016 m. Limits: at most 20 stops, at most 5
+    in the last 20 ticks, final error < 0.1 m."""
+    import dob_control_ros.controllers.drmpc as drmpc_module
+    from dob_control_ros.models.unicycle import follower_rate, leader_closed_form, rk4_step, tracking_error
+    mpc = DisturbanceRejectionMPC(DrmpcParams(horizon_steps=80))
+    monkeypatch.setattr(drmpc_module, 'time', _SlowClock(0.003))
+    u_r, xi, fb = np.array([0.3, 0.1]), np.array([-0.6, -0.8, 0.0]), []
+    for k in range(80):
+        p_rf, theta_rf = tracking_error(leader_closed_form(np.zeros(3), u_r, k * 0.05), xi)
+        res = mpc.solve(p_rf, theta_rf, u_r, 0.0)
+        fb.append(res.fallback)
+        for _ in range(10):
+            xi = rk4_step(follower_rate, xi, 0.005, res.command, 0.0, 0.2)
+    assert fb.count('stop') <= 20 and fb[-20:].count('stop') <= 5, fb
+    assert np.linalg.norm(p_rf) < 0.1
 
 
 # ------------------------------------------------------------------------------------------ solver options

@@ -60,7 +60,10 @@ the solution is not finite or violates a constraint by more than ``check_tol``. 
      if it is at most ``max_shifted_steps`` ticks old and every remaining step still satisfies the
      input constraint with the current d_hat;
   2. 'relaxed': the same problem without the feasibility rows, cold-started (the seed's fmincon
-     retry), with a fresh time budget; the activation flag is kept (rows on again next tick);
+     retry), with a fresh time budget; the activation flag is kept (rows on again next tick); after a
+     'stop' it is not cold-started again but resumed from the previous relaxed iterate by the fast SQP
+     (warm, with its multipliers), so that a machine too slow for a cold solve within the budget still
+     gets out of 'stop' (test_drmpc_edges.py: a slow-clock closed loop; before, it stayed stopped);
   3. 'stop': zero velocity command (u~_f(0) = [d_hat, 0]); the last finite iterate is kept as the
      next warm start, so a hard problem can converge over a few ticks while stopped.
 Worst-case wall time of one solve() is therefore about 2 x time_budget (0.8 delta by default).
@@ -486,6 +489,7 @@ class DisturbanceRejectionMPC:
         self._guess = None         # (z, lam_g, lam_x) for the next solve, or None (cold)
         self._plan = None          # (N, 2) last computed plan
         self._plan_age = 0         # ticks since it was computed
+        self._relaxed_iterate = None   # while stopped: the relaxed solve's last finite iterate, resumed next tick
 
     # ------------------------------------------------------------------ helpers
     def _cold_guess(self, x0, u_r, d_hat):
@@ -676,18 +680,31 @@ class DisturbanceRejectionMPC:
             if fallback == 'none':
                 t1 = time.perf_counter()
                 self._deadline.deadline = t1 + prm.time_budget_s
-                ok2, st2, it2, z, lam_g, lam_x, cost, fin2 = self._attempt(
-                    self._cold[1], par, (self._cold_guess(x0, u_r, d_hat), None, None),
-                    self._ubg_off)
+                # Stopped on the previous tick too: resume that relaxed solve from where its deadline cut it
+                # (warm, with its multipliers) instead of starting cold again. A cold solve that never fits in
+                # the budget (a slower machine: IPOPT from cold at N = 80 takes ~23 ms against a 20 ms budget
+                # here, 2-3x that on a slow day) otherwise leaves the robot stopped for good while the leader
+                # drives away (seen in a fresh-clone test run; test_drmpc_edges.py reproduces it with a slow
+                # clock). The stopped robot's state moves little between ticks, so SQP iterations add up across
+                # ticks (a resumed IPOPT restarts its barrier homotopy each time and did not get out).
+                resume = self._relaxed_iterate
+                if resume is not None:
+                    z_r = resume[0].copy()
+                    z_r[self._ix[0]] = x0
+                    relaxed, rguess = self._fast or self._warm, (z_r, resume[1], resume[2])
+                else:
+                    relaxed, rguess = self._cold, (self._cold_guess(x0, u_r, d_hat), None, None)
+                ok2, st2, it2, z, lam_g, lam_x, cost, fin2 = self._attempt(relaxed[1], par, rguess, self._ubg_off)
                 iters += it2
                 el2 = time.perf_counter() - t1
                 if ok2 and el2 > prm.time_budget_s:
                     ok2, st2 = False, f'time budget exceeded ({el2 * 1e3:.2f} ms; {st2})'
-                status += f' | relaxed {self._cold[0]}: {st2}'
+                status += f" | relaxed {relaxed[0]}{' (resumed)' if resume is not None else ''}: {st2}"
                 if fin2:
                     last = (z, lam_g, lam_x)
+                self._relaxed_iterate = (z, lam_g, lam_x) if fin2 and not ok2 else None
                 if ok2:
-                    fallback, used = 'relaxed', self._cold[0]
+                    fallback, used = 'relaxed', relaxed[0]
             # (3) stop
             if fallback == 'none':
                 fallback = 'stop'
@@ -698,6 +715,8 @@ class DisturbanceRejectionMPC:
                 # stopped), unshifted since nothing of it was executed.
                 self._guess = last
                 self._plan = None
+        if fallback != 'stop':
+            self._relaxed_iterate = None
         if fallback in ('none', 'relaxed'):
             plan = z[self._iu]
             pred = z[self._ix][:, 0:2]
