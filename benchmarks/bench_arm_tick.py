@@ -3,7 +3,7 @@
 systems/arm_cnric/cnric_controller.py) built from config/arm_free_cnric.yaml in this process, their hot
 paths called directly and timed one by one with time.perf_counter. Prints figures, asserts nothing.
 
-    .venv/bin/python benchmarks/bench_arm_tick.py [--ticks 4000] [--mode enr_bounds|torque_limit|both]
+    .venv/bin/python benchmarks/bench_arm_tick.py [--ticks 8000] [--rounds 4] [--mode enr_bounds|torque_limit|both]
 
 Per tick, in the order a state travels:
   plant.advance_to     RK4 over one 0.5 ms step (2 substeps x 4 stages: pinocchio ABA, friction, contact)
@@ -13,8 +13,9 @@ Per tick, in the order a state travels:
   controller.tick      the whole controller callback: checks, CnricLoop.step, telemetry row, command publish
   loop.step            inside it: the nominal robot, CTC, robust input and the QP
   qp.solve             inside that: ProxSuite's solve (the controller's own measurement)
-The friction law is timed before/after its scalar rewrite (the numpy form kept here as the baseline, same
-process, same inputs). Ends with one JSON line holding every number.
+Before/after: the friction law alone, and the plant step with the cuts undone (the numpy friction law, sin() in
+every RK4 stage), in blocks alternated with the current code in the same process. Ends with one JSON line
+holding every number.
 """
 import argparse
 import gc
@@ -56,8 +57,22 @@ def build(mode, params_path):
     return plant, ctrl
 
 
-def run(mode, ticks, params_path):
+def numpy_friction(fr):
+    """The friction law as models/friction.py computed it before its scalar rewrite (the baseline)."""
+    def torque(v):
+        sgn = np.tanh(v / fr.v_eps)
+        e = np.exp(-(v / fr.vs) ** 2)
+        return fr.fc * sgn * (1.0 - e) + fr.fs * sgn * e + fr.fv * v
+    return torque
+
+
+def run(mode, ticks, params_path, baseline=False):
+    """One closed loop of ``ticks``; baseline: the plant with the cuts undone (the numpy friction law, and sin()
+    evaluated in every RK4 stage as before), for the before/after profile in the same process."""
     plant, ctrl = build(mode, params_path)
+    if baseline:
+        plant.friction.torque = numpy_friction(plant.friction)
+        plant.dist_on = True
     plant.activate()
     plant.timer.cancel()                 # we call the step parts ourselves
     ctrl.active = True
@@ -131,8 +146,9 @@ def friction_before_after(n=20000):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    ap.add_argument('--ticks', type=int, default=4000)
+    ap.add_argument('--ticks', type=int, default=8000)
     ap.add_argument('--mode', default='both', choices=('enr_bounds', 'torque_limit', 'both'))
+    ap.add_argument('--rounds', type=int, default=4, help='before/after blocks, alternated')
     a = ap.parse_args()
     params = load_scenario('arm_free_cnric')
     fd, path = tempfile.mkstemp(suffix='.yaml')
@@ -142,7 +158,14 @@ def main():
     result = {'friction_us': friction_before_after()}
     try:
         for mode in (('enr_bounds', 'torque_limit') if a.mode == 'both' else (a.mode,)):
-            result[mode] = run(mode, a.ticks, path)
+            # before and after alternate in blocks, so that a change of this VM's speed hits both alike
+            blocks = {'before': [], 'after': []}
+            for _ in range(a.rounds):
+                for label in ('before', 'after'):
+                    blocks[label].append(run(mode, a.ticks // a.rounds, path, baseline=label == 'before'))
+            result[mode] = blocks['after'][-1]
+            result[mode + '_plant_step_before_after'] = {
+                label: float(np.median([b['plant.advance_to']['p50_us'] for b in v])) for label, v in blocks.items()}
     finally:
         rclpy.try_shutdown()
         os.unlink(path)
@@ -159,6 +182,9 @@ def main():
             v = r.get(name)
             if v:
                 print(f"  {name:<22}{v['p50_us']:>10.1f}{v['p99_us']:>10.1f}{v['max_us']:>10.1f}")
+        ba = result[mode + '_plant_step_before_after']
+        print(f"  plant.advance_to p50 before the cuts {ba['before']:.1f} us, after {ba['after']:.1f} us "
+              f"({ba['before'] / ba['after']:.2f}x; blocks alternated in this process)")
         total = sum(r[k]['p50_us'] for k in ('plant.advance_to', 'plant.publish_state', 'deserialize(js)',
                                              'controller.tick'))
         print(f"  one tick of both nodes (p50 sum, without DDS transport): {total:.0f} us of the 500 us period")
