@@ -63,8 +63,12 @@ master_plant:
     integration_substeps: 2           # RK4 at 2 ms: friction slope F_s/v_eps = 175 N m s/rad over >= 0.5 kg m^2
     initial_position: [0.5235987755982988, 0.7853981633974483]    # seed: q_0m = [30, 45] deg, at rest
     initial_velocity: [0.0, 0.0]
-    cmd_timeout_s: 2.0                # lockstep: wait this long for an answer (simulated time stands still meanwhile),
-                                      # then step on with the safe torque; this VM stalls every process 10-250 ms
+    cmd_timeout_s: 5.0                # lockstep: wait this long for an answer (simulated time stands still meanwhile),
+                                      # then step on with the safe torque; this VM stalls every process 10-250 ms.
+                                      # 5 s, not 2: the slave side starts 1.5 s before the master controller, and
+                                      # once the slave plant's first step waited 2.0 s for the master's first channel
+                                      # (master ready 2.3 s after the slave's first command: one stale command, a
+                                      # fresh-clone run). Waiting is harmless here: the simulated robot stands still.
     sim_duration_s: 30.0              # see scenario_runner.duration_s
     torque_limit: [300.0]             # ours: actuator limit (the start-up transient peaks ~150 N m); bounds the
                                       # law near the Jacobian singularity q2 = 0, which the seed assumes away
@@ -98,7 +102,7 @@ slave_plant:
     integration_substeps: 2
     initial_position: [0.0, 0.39269908169872414]                  # seed: q_0s = [0, 22.5] deg
     initial_velocity: [0.0, 0.0]
-    cmd_timeout_s: 2.0                # as the master
+    cmd_timeout_s: 5.0                # as the master
     sim_duration_s: 30.0
     torque_limit: [300.0]
     safe_damping: [5.0]
