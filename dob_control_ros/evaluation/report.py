@@ -6,10 +6,11 @@ def verdict_cell(rep):
     """A suite table's checks cell: two verdicts, the physics (the checks) and the (reported) wall-clock
     timing: 'PASS', 'PASS (timing missed)', 'FAIL (timing met)', 'FAIL (timing missed)'."""
     timing_ok = rep.get('timing_passed', True)
-    if not rep.get('passed'):
-        return 'FAIL (timing met)' if timing_ok and rep.get('timing_checks') else \
-            'FAIL' if not rep.get('timing_checks') else 'FAIL (timing missed)'
-    return 'PASS' if timing_ok else 'PASS (timing missed)'
+    if rep.get('passed'):
+        return 'PASS' if timing_ok else 'PASS (timing missed)'
+    if not rep.get('timing_checks'):
+        return 'FAIL'
+    return 'FAIL (timing met)' if timing_ok else 'FAIL (timing missed)'
 
 
 def fmt_sig(x, digits=3):

@@ -37,7 +37,7 @@ class StribeckFriction:
         """tau_friction(qd): the friction magnitude law of the seed (the plant applies its negative), written
         sgn (F_c + (F_s - F_c) e) + F_v qd. A joint vector of the model's size goes through scalar math: the
         plant calls this 8 times per 2 kHz step, and numpy's per-call overhead on 6 elements made it 10 us
-        per call against 3.7 us (benchmarks/bench_plant_step.py)."""
+        per call against 3.7 us (benchmarks/bench_arm_tick.py prints both)."""
         qd = np.asarray(qd, dtype=float)
         if qd.ndim == 1 and qd.shape[0] == len(self._per_joint):
             th, ex, ive = math.tanh, math.exp, 1.0 / self.v_eps
