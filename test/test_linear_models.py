@@ -1,10 +1,12 @@
 """models/linear.py: the matrix exponential (scaling and squaring, [13/13] Pade) against a 40-digit one, and
-the zero-order hold both linear plants are discretised with (the flexible arm's, the multirotor's)."""
+the zero-order hold both linear plants are discretised with (the flexible arm's, the multirotor's), and the
+single-output pole placement of the wheeled robot's harmonic observer."""
 import numpy as np
 import pytest
 from scipy.linalg import expm as scipy_expm
 
-from dob_control_ros.models.linear import expm, zero_order_hold
+from dob_control_ros.models.linear import expm, single_output_observer_gain, zero_order_hold
+from dob_control_ros.observers.wmr_dob import harmonic_exosystem
 
 
 def _cases():
@@ -78,6 +80,72 @@ def test_the_flexible_arm_plant_does_not_load_scipy_or_a_solver():
     code = (f'import sys\nimport {module}\n{build}\n'
             "bad = sorted({k.split('.')[0] for k in sys.modules if k.split('.')[0] in ('scipy', 'proxsuite', 'casadi')})\n"
             'print(bad)')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == '[]', out.stdout
+
+
+def _ackermann_40_digits(A, c, poles):
+    import mpmath
+    with mpmath.workdps(40):
+        n = A.shape[0]
+        Am = mpmath.matrix(A.tolist())
+        O = mpmath.matrix(n, n)
+        row = mpmath.matrix(c.reshape(1, -1).tolist())
+        for i in range(n):
+            for j in range(n):
+                O[i, j] = row[0, j]
+            row = row * Am
+        phi = mpmath.zeros(n, n)
+        for a in np.poly(poles).real:
+            phi = phi * Am + mpmath.mpf(float(a)) * mpmath.eye(n)
+        e = mpmath.matrix([0] * (n - 1) + [1])
+        return np.array([float(v) for v in phi * (mpmath.inverse(O) * e)])
+
+
+@pytest.mark.parametrize('frequencies, poles', [
+    ([1.0, 2.0], [-2.0, -2.5, -3.0, -3.5]),              # the seed's DOB2 (config/wmr_base.yaml)
+    ([0.5, 1.0, 3.0], [-1.0, -2.0, -3.0, -4.0, -5.0, -6.0]),
+    ([2.0], [-1.0, -1.5]),
+    ([1.0, 2.0], [-1 + 1j, -1 - 1j, -3.0, -4.0]),
+])
+def test_single_output_pole_placement_is_exact_and_is_scipys_gain(frequencies, poles):
+    """The gain puts eig(W - L C) on the poles (1e-8), equals a 40-digit Ackermann formula (measured at most
+    3.6e-15 on the seed's case, where scipy's place_poles is 4.7e-12 off: limit 1e-13 relative) and scipy's gain,
+    which is the same unique gain (limit 1e-10 relative, measured 2.1e-12)."""
+    from scipy.signal import place_poles
+    W, C = harmonic_exosystem(frequencies)
+    L = single_output_observer_gain(W, C, poles)
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(W - np.outer(L, C))), np.sort_complex(poles),
+                               atol=1e-8)
+    scale = np.abs(L).max()
+    assert np.abs(L - _ackermann_40_digits(W, C, poles)).max() <= 1e-13 * scale
+    assert np.abs(L - place_poles(W.T, C.T, poles).gain_matrix.T.ravel()).max() <= 1e-10 * scale
+
+
+def test_single_output_pole_placement_refuses_what_it_cannot_place():
+    W, C = harmonic_exosystem([1.0, 2.0])
+    with pytest.raises(ValueError, match='does not observe'):
+        single_output_observer_gain(np.kron(np.eye(2), W[:2, :2]), C, [-1.0, -2.0, -3.0, -4.0])   # same frequency twice
+    with pytest.raises(ValueError, match='4 finite poles'):
+        single_output_observer_gain(W, C, [-1.0, -2.0])
+    with pytest.raises(ValueError, match='conjugate pairs'):
+        single_output_observer_gain(W, C, [-1 + 1j, -1 + 1j, -3.0, -4.0])
+    with pytest.raises(ValueError, match='finite square'):
+        single_output_observer_gain(W[:3], C, [-1.0, -2.0, -3.0, -4.0])
+
+
+def test_the_wheeled_robot_controller_does_not_load_scipy():
+    """Issue 13's footprint: the DRMPC controller placed its harmonic observer's poles with scipy.signal, 70 of
+    its 169 MiB (benchmarks/bench_node_footprint.py wmr_dob2_harmonic_n80). Its module and its observer loop,
+    built in a fresh interpreter from the scenario's observer, load no scipy (with place_poles back in wmr_dob.py,
+    this fails)."""
+    import subprocess
+    import sys
+    code = ('import sys\nimport dob_control_ros.systems.wheeled_robot.drmpc_controller\n'
+            'from dob_control_ros.systems.wheeled_robot.loops import WmrObserverLoop\n'
+            "WmrObserverLoop('dob2', 0.05, 1.0, [1.0, 2.0], [-2.0, -2.5, -3.0, -3.5])\n"
+            "print(sorted({k.split('.')[0] for k in sys.modules if k.split('.')[0] == 'scipy'}))")
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == '[]', out.stdout

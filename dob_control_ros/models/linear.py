@@ -1,4 +1,4 @@
-"""Linear models in discrete time: the matrix exponential and the zero-order hold (ROS-free, numpy only).
+"""Linear models: the matrix exponential, the zero-order hold and single-output pole placement (ROS-free, numpy only).
 
 Here rather than scipy.linalg.expm so that a plant node that only steps a linear model does not import
 scipy.linalg: 25 MiB of resident memory and 0.45 s of start-up on this machine (issue 13's footprint targets,
@@ -72,3 +72,35 @@ def zero_order_hold(A, inputs, dt):
         out.append(E[:n, col:col + w])
         col += w
     return E[:n, :n], out
+
+
+def single_output_observer_gain(A, c, poles):
+    """L (n,) with eig(A - L c) = ``poles`` for one output row c (1 x n): Ackermann's formula on the dual pair,
+    L = phi(A) O^-1 e_n with phi(s) = prod (s - p_i) and O = [c; c A; ...; c A^(n-1)]. With one output the gain
+    is unique, so this is the gain scipy.signal.place_poles returns (test_linear_models.py), without scipy.signal in
+    the process: 70 MiB of the wheeled robot's controller (issue 13, benchmarks/bench_node_footprint.py).
+    ``poles``: n values, complex ones in conjugate pairs. ValueError if (A, c) is not observable."""
+    A = np.asarray(A, dtype=float)
+    c = np.asarray(c, dtype=float).reshape(1, -1)
+    n = A.shape[0]
+    if A.shape != (n, n) or c.shape[1] != n or not (np.all(np.isfinite(A)) and np.all(np.isfinite(c))):
+        raise ValueError(f'observer gain: a finite square A and a matching output row expected, got {A.shape} and '
+                         f'{c.shape}')
+    poles = np.asarray(poles, dtype=complex).ravel()
+    if poles.size != n or not np.all(np.isfinite(poles)):
+        raise ValueError(f'observer gain: {n} finite poles expected, got {poles.size}')
+    coeffs = np.poly(poles)
+    if np.max(np.abs(coeffs.imag)) > 1e-9 * np.max(np.abs(coeffs)):
+        raise ValueError('observer gain: complex poles must come in conjugate pairs')
+    O = np.empty((n, n))
+    row = c[0]
+    for i in range(n):
+        O[i] = row
+        row = row @ A
+    if np.linalg.cond(O) > 1e12:
+        raise ValueError(f'observer gain: the output does not observe the state (observability matrix condition '
+                         f'{np.linalg.cond(O):.1e})')
+    phi = np.zeros((n, n))
+    for a in coeffs.real:                 # Horner: phi(A) = A^n + a_1 A^(n-1) + ... + a_n I
+        phi = phi @ A + a * np.eye(n)
+    return phi @ np.linalg.solve(O, np.eye(n)[:, -1])

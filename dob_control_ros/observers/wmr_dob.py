@@ -24,6 +24,8 @@ import math
 
 import numpy as np
 
+from dob_control_ros.models.linear import single_output_observer_gain
+
 
 def _s_and_grad(xi):
     x, y, th = xi
@@ -146,10 +148,8 @@ class HarmonicDisturbanceObserver:
                 raise ValueError(f'dob2 poles: need {n} values (2 per frequency), got {poles.size}')
             if np.any(poles >= 0.0) or len(set(np.round(poles, 9))) != n:
                 raise ValueError(f'dob2 poles must be distinct and < 0, got {list(poles)}')
-            # Observer gain by duality: eig(W^T - C^T L^T) = poles. Imported here: scipy.signal costs 1.4 s of
-            # import, and the plant and the leader load this module only for its names.
-            import scipy.signal
-            L = scipy.signal.place_poles(self.W.T, self.C.T, poles).gain_matrix.T
+            # eig(W - L C) = poles; one output, so the gain is unique (Ackermann's formula, no scipy.signal)
+            L = single_output_observer_gain(self.W, self.C, poles)
         else:
             L = np.asarray(gain, dtype=float).reshape(n, 1)
         self.L = L.ravel()
