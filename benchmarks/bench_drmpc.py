@@ -2,7 +2,7 @@
 """Closed-loop solve-time benchmark of the DRMPC (seed 000) against a SciPy SLSQP baseline.
 
     .venv/bin/python benchmarks/bench_drmpc.py [--ticks 400] [--baseline-ticks 30] [--horizon 80]
-                                               [--solver NAME] [--json out.json]
+                                               [--solver NAME] [--reference NAME] [--json out.json]
 
 1. Closed loop, in process: plant = RK4 of the head-point kinematics (models/unicycle.py), 10
    substeps per delta, disturbance d_v = 0.2 sin t + 0.1 sin(2t + 0.5) (held per substep at its
@@ -17,6 +17,10 @@
    shooting), starts from the leader input [v_r, w_r] repeated, and gets EXACT gradients and
    constraint Jacobians from CasADi (generated once), not finite differences. The same ticks are
    also solved by our controller from a cold start, for an apples-to-apples figure.
+3. With --reference NAME (e.g. --solver rti_hpipm+ipopt --reference sqp_qrqp+ipopt): the same closed loop run
+   again in the same process with the reference solver, its solve times and ratios beside ours, and the tracking
+   of both (RMS |p_rf|, the closed loop's summed stage cost p' P p + u_rf' Q u_rf); on the baseline ticks, the
+   cost of our executed plan (rolled out through the model) against the converged optimum at the same state.
 """
 import argparse
 import json
@@ -140,12 +144,34 @@ def fmt(name, d):
             f'mean {d["mean"]:8.3f}  [ms]')
 
 
+def realised_cost(rec, prm, u_r):
+    """Sum over the closed loop's ticks of p_rf' P p_rf + u_rf' Q u_rf at the executed model input u~_f(0)."""
+    P, Q = np.asarray(prm.P, float), np.asarray(prm.Q, float)
+    total = 0.0
+    for r in rec:
+        p, th = np.asarray(r['p_rf'], float), float(r['theta_rf'])
+        v, w = r['res'].u_tilde0
+        urf = np.array([u_r[0] * math.cos(th) - v, u_r[0] * math.sin(th) - prm.rho * w])
+        total += float(p @ P @ p + urf @ Q @ urf)
+    return total
+
+
+def plan_cost(mpc, r, u_r):
+    """The NLP objective of a tick's executed plan rolled out through the model (gap-free, unlike an RTI's iterate)."""
+    plan = r['res'].u_tilde_plan
+    xs = mpc.rollout(r['p_rf'], r['theta_rf'], u_r, plan)
+    par = np.array([r['p_rf'][0], r['p_rf'][1], r['theta_rf'], u_r[0], u_r[1], r['d_hat']])
+    return float(mpc._eval(mpc._pack(xs, plan), par)[0])
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--ticks', type=int, default=400)
     ap.add_argument('--baseline-ticks', type=int, default=30)
     ap.add_argument('--horizon', type=int, default=80)
     ap.add_argument('--solver', default=None, help='DrmpcParams.solver (default: its default)')
+    ap.add_argument('--reference', default=None,
+                    help='also run the closed loop with this solver, in the same process, and compare')
     ap.add_argument('--json', default=None, help='write the figures to this file')
     args = ap.parse_args(argv)
 
@@ -189,6 +215,23 @@ def main(argv=None):
                              b['u0'] - r['res'].u_tilde0)))))
     sl = dist(sl_t) if sl_t else None
     cd = dist(cold_t) if cold_t else None
+    # Our executed plans against the converged optimum (the cold solve above, IPOPT to tol) at the same states.
+    subopt = []
+    for row in rows:
+        r = rec[row['tick']]
+        if r['res'].fallback == 'none' and math.isfinite(row['ours_cold_cost']):
+            c = plan_cost(mpc, r, u_r)
+            subopt.append((c - row['ours_cold_cost']) / max(1.0, abs(row['ours_cold_cost'])))
+    ref = None
+    if args.reference:
+        ref_prm = DrmpcParams(**dict(kw, solver=args.reference))
+        ref_mpc = DisturbanceRejectionMPC(ref_prm)
+        ref_rec, _ = closed_loop(ref_mpc, args.ticks)
+        ref_err = np.array([np.linalg.norm(r['p_rf']) for r in ref_rec])
+        ref = dict(solver=args.reference, times=dist([r['res'].solve_time_s for r in ref_rec]),
+                   rms_last_half=float(np.sqrt(np.mean(ref_err[half:] ** 2))),
+                   cost=realised_cost(ref_rec, ref_prm, u_r),
+                   fallbacks={k: sum(r['res'].fallback == k for r in ref_rec) for k in FALLBACKS})
 
     print(f'DRMPC closed loop: N = {prm.horizon_steps}, delta = {prm.sample_time} s, '
           f'solver = {prm.solver}, ticks = {len(rec)}, build {build_s:.2f} s')
@@ -213,6 +256,16 @@ def main(argv=None):
                   f'{np.max(np.abs(rd)):.2e}, mean {np.mean(rd):.2e} over {len(ok)} ticks; '
                   f'max |u0 difference| = {max(r["du0"] for r in ok):.2e}; agree within '
                   f'{COST_RTOL:g}: {bool(np.max(np.abs(rd)) <= COST_RTOL)}')
+    if subopt:
+        print(f'  our executed plan (rolled out) vs the converged optimum at the same state, (ours - opt) / '
+              f'max(1, |opt|): max {max(subopt):.2e}, median {np.median(subopt):.2e} over {len(subopt)} ticks')
+    if ref:
+        print(fmt(f'reference {ref["solver"]}', ref['times']))
+        print(f'  ours / reference: median {ours["p50"] / ref["times"]["p50"]:.2f}x, '
+              f'p99 {ours["p99"] / ref["times"]["p99"]:.2f}x (same process, same closed loop)')
+        print(f'  tracking, ours vs reference: |p_rf| RMS over last half {np.sqrt(np.mean(err[half:] ** 2)):.3e} '
+              f'vs {ref["rms_last_half"]:.3e} m; summed stage cost {realised_cost(rec, prm, u_r):.6g} vs '
+              f'{ref["cost"]:.6g}; reference fallbacks {ref["fallbacks"]}')
     n_act = sum(r['res'].feasibility_active for r in rec)
     print(f'  feasibility rows active on {n_act}/{len(rec)} ticks (first at tick {first_active})')
     print(f'  fallbacks: {fb}, projected: {mpc.counters["projected"]}')
@@ -243,6 +296,7 @@ def main(argv=None):
                    projected=mpc.counters['projected'], retries=mpc.counters['retries'],
                    rms_last_half=float(np.sqrt(np.mean(err[half:] ** 2))),
                    seed_fmincon_mean_s=SEED_FMINCON_MEAN_S, baseline=rows,
+                   plan_suboptimality=subopt, cost=realised_cost(rec, prm, u_r), reference=ref,
                    slsqp_gradients='exact (CasADi)')
         with open(args.json, 'w') as f:
             json.dump(out, f, indent=1)

@@ -1,6 +1,6 @@
 """End to end, seed 000: the scenario runner starts real node processes over DDS, records, checks offline.
 Every wheeled-robot scenario runs here (N = 80 and 8, the asynchronous plant, harmonic, unknown and noise
-disturbances, each observer): its report must pass, i.e. every check of its scenario file with the measured
+disturbances, each observer, the real-time iteration): its report must pass, i.e. every check of its scenario file with the measured
 values and margins stated there (tracking and estimation errors, the input set reached and never left, no
 stop fallback beyond the stated fraction, no rejected input after start-up, replay exact), and the
 comparisons against the no-DOB baselines must hold.
@@ -36,7 +36,7 @@ DURATION_S = 12.0
 
 @pytest.fixture(scope='module')
 def wmr_runs(tmp_path_factory):
-    assert len(WMR) == 14, WMR
+    assert len(WMR) == 15, WMR
     return run_all(WMR, tmp_path_factory.mktemp('runs'), plots=('wmr_dob2_harmonic_n80',), duration=DURATION_S)
 
 
@@ -51,7 +51,7 @@ def test_observers_beat_no_dob_by_the_stated_ratios(wmr_runs):
     # DOB2 and DOB1 vs no DOB under the harmonic disturbance, DOB1 vs no DOB under noise (scenario files)
     assert_comparisons_pass(wmr_runs, {'wmr_dob2_harmonic_n80': 1, 'wmr_dob1_harmonic_n80': 1,
                                        'wmr_dob1_noise_n80': 1, 'wmr_dob2_harmonic_n80_observer_node': 1,
-                                       'wmr_dob2_harmonic_n80_hw': 1})
+                                       'wmr_dob2_harmonic_n80_hw': 1, 'wmr_dob2_harmonic_n80_rti': 1})
 
 
 @pytest.mark.parametrize('name', [n for n in WMR if '_dob' in n])

@@ -34,10 +34,18 @@ expand, exact Hessian. Default ``solver='sqp_qrqp+ipopt'``:
     feedback law (see _cold_guess), IPOPT options tuned separately for cold and warm starts.
 Every solver is stopped at the deadline by an nlpsol iteration_callback (IPOPT's max_wall_time is
 only a backstop), and the qrqp iteration limit bounds the length of one SQP iteration.
+``solver='rti_hpipm+ipopt'``: the real-time iteration instead of the warm SQP (one Gauss-Newton QP per tick,
+HPIPM's Riccati interior point; see _RealTimeIteration), IPOPT as above for cold starts and failed QPs.
 Measured with ``benchmarks/bench_drmpc.py --baseline-ticks 0 --solver S --horizon N`` (closed loop,
 400 ticks, this 2-core machine; solve-time median / p99 / max in ms):
     S                 N = 80                 N = 8
     sqp_qrqp+ipopt    0.80 / 1.6 / 8.2       0.24 / 0.45 / 2.5   no fallbacks (default)
+    rti_hpipm+ipopt   1.10 / 2.1 / 12.4      0.53 / 1.0 / 4.4    no fallbacks; with --reference sqp_qrqp+ipopt in the
+    sqp_qrqp+ipopt    1.41 / 2.6 / 11.9      0.59 / 1.0 / 4.2    same process (this machine is slower today than
+                                                                 in the row above): 0.78x / 0.90x the SQP's median
+The real-time iteration's tracking is the SQP's (RMS 3.423e-4 m both at N = 80; its summed stage cost 0.1 % higher,
+the one-iteration lag in the transient). Its floor is HPIPM's through CasADi here: ~0.24 ms per call plus ~0.1 ms
+per interior-point iteration at N = 80 (5-7 iterations), so a median <= 0.3 ms is out of its reach.
     ipopt             3.2 / 7.2 / 8.5        1.3 / 3.0 / 113     (1 shifted_plan at N = 8)
     sqp_qrqp alone    0.80 / 1.6 / 9.0       0.26 / 0.45 / 2.1   fails from cold in hard states
     sqp_osqp          1.4 / 57 / 122         0.33 / 0.68 / 2.3   osqp rejects non-convex QPs
@@ -92,7 +100,7 @@ import casadi as ca
 DIAMOND_MARGIN = 1e-7
 FALLBACKS = ('none', 'shifted_plan', 'relaxed', 'local_law', 'stop')
 FINAL_FALLBACKS = ('local_law', 'stop')
-SOLVERS = ('sqp_qrqp+ipopt', 'ipopt', 'sqp_qrqp', 'sqp_osqp', 'fatrop')
+SOLVERS = ('sqp_qrqp+ipopt', 'rti_hpipm+ipopt', 'ipopt', 'sqp_qrqp', 'sqp_osqp', 'fatrop')
 
 
 def _merge(base, extra):
@@ -166,6 +174,81 @@ class _Deadline(ca.Callback):
 
     def eval(self, arg):
         return [1 if time.perf_counter() > self.deadline else 0]
+
+
+# HPIPM for the real-time iteration's QP: mode 'speed' with all residuals 1e-8. Iterated, the real-time iteration
+# then stops at the NLP's optimum (plan within 1.5e-8 of IPOPT's at tol 1e-10, test_drmpc_rti.py); with 'speed_abs'
+# and 1e-6 it stopped 4.4e-4 away (cost 3.4e-6 higher), for 6 % less time per tick (bench_drmpc.py's closed loop:
+# median 1.06 against 1.13 ms).
+# An absent bound (the feasibility rows while off, their lower side) reaches HPIPM as this number: CasADi's default
+# 1e8 carries a rounding of 1e8 eps = 1.5e-8 into the residuals, above the 1e-8 asked (HPIPM then ran to its
+# iteration limit). The rows' values in dz are below 1e3 (2 p' dp at 10 m away: 200).
+HPIPM_INF = 1e5
+HPIPM_OPTIONS = {'mode': 'speed', 'iter_max': 30, 'res_g_max': 1e-8, 'res_b_max': 1e-8, 'res_d_max': 1e-8,
+                 'res_m_max': 1e-8}
+
+
+def _psd_sqrt(M):
+    """The symmetric square root of a positive semidefinite matrix (M = S S, S = S')."""
+    M = np.asarray(M, dtype=float)
+    ev, V = np.linalg.eigh(0.5 * (M + M.T))
+    return (V * np.sqrt(np.maximum(ev, 0.0))) @ V.T
+
+
+class _RealTimeIteration:
+    """One Gauss-Newton SQP iteration per tick (the real-time iteration, Diehl, Bock and Schloeder, SIAM J. Control
+    Optim. 43(5), 2005), its QP solved by HPIPM's Riccati-based interior point (CasADi's 'hpipm' conic), which
+    works on the stage structure: per tick O(N) instead of the O(N^3) of a dense QP.
+
+    At the shifted previous plan z (x_0 set to the measured state) the QP in dz is
+
+        min 1/2 dz' (2 R_z' R_z) dz + (2 R_z' R)' dz    s.t.  lbg - g(z) <= g_z dz <= ubg - g(z)
+
+    with the cost's Gauss-Newton Hessian (J = ||R||^2, positive semidefinite, so no convexification and no line
+    search) and the constraints linearised, and z + dz is the answer. Its linear rows (the initial state and the
+    diamond) hold to the QP's tolerance; the shooting gaps and the feasibility rows' norms to first order, and the
+    next tick's iteration closes what remains (they are reported, not refused). Called like an nlpsol (x0, p, lbg,
+    ubg; x, lam_g, lam_x, f; stats()) so that the pair's fallback chain treats it as the fast solver.
+
+    HPIPM's layout: variables [x0 u0 x1 u1 .. xN] (the NLP's already) and rows [gap0 lincon0 gap1 lincon1 ..],
+    the gap rows as x_{k+1} = A x_k + B u_k (A B -I): the NLP's gap rows x_{k+1} - f are negated here.
+    """
+
+    def __init__(self, mpc, z, par, J, R, g, kinds):
+        N, nz = mpc.N, z.shape[0]
+        sign = np.where(np.array(kinds) == 'gap', -1.0, 1.0)
+        gq = g * ca.DM(sign)
+        Rz = ca.jacobian(R, z)
+        H = 2.0 * ca.mtimes(Rz.T, Rz)
+        A = ca.jacobian(gq, z)
+        self._lin = ca.Function('drmpc_rti_linearise', [z, par], [H, 2.0 * ca.mtimes(Rz.T, R), A, gq])
+        self._eval = mpc._eval
+        ng = [5] + [3] * (N - 1) + [1]        # stage 0: init (3) + diamond (2); k: diamond + norm row; N: norm row
+        assert sum(ng) + 3 * N == g.shape[0], 'row layout changed: update the RTI stage sizes'
+        self._qp = ca.conic('drmpc_rti_qp', 'hpipm', {'h': H.sparsity(), 'a': A.sparsity()},
+                            {'N': N, 'nx': [3] * (N + 1), 'nu': [2] * N + [0], 'ng': ng, 'error_on_fail': False,
+                             'print_time': False, 'inf': HPIPM_INF, 'hpipm': dict(HPIPM_OPTIONS)})
+        self._sign = sign
+        self._nz = nz
+        self.checked_rows = np.isin(kinds, ['init', 'diamond'])
+        self._stats = {}
+
+    def __call__(self, x0, p, lbg, ubg, lam_g0=None, lam_x0=None):
+        H, grad, A, gq = self._lin(x0, p)
+        gq = np.asarray(gq, dtype=float).ravel()
+        lo, hi = self._sign * lbg, self._sign * ubg
+        lo, hi = np.minimum(lo, hi) - gq, np.maximum(lo, hi) - gq
+        sol = self._qp(h=H, g=grad, a=A, lba=lo, uba=hi)
+        st = self._qp.stats()
+        z = np.asarray(x0, dtype=float).ravel() + np.asarray(sol['x'], dtype=float).ravel()
+        self._stats = {'success': bool(st.get('success', False)), 'iter_count': 1,
+                       'return_status': f"hpipm {st.get('return_status', '')} in {st.get('iter_count', '?')} it"}
+        f, g = self._eval(z, p)
+        return {'x': z, 'lam_g': self._sign * np.asarray(sol['lam_a'], dtype=float).ravel(),
+                'lam_x': np.zeros(self._nz), 'f': f, 'g': g}
+
+    def stats(self):
+        return self._stats
 
 
 @dataclass
@@ -382,12 +465,17 @@ class DisturbanceRejectionMPC:
             feas_bounds.append(bound)
 
         J = 0
+        # The cost as a sum of squares J = ||R||^2 (R: P^1/2 p_k, Q^1/2 u_rf[k], terminal_weight^1/2 p_N): the
+        # real-time iteration's Gauss-Newton Hessian 2 R_z' R_z.
+        Ph, Qh = ca.DM(_psd_sqrt(p.P)), ca.DM(_psd_sqrt(p.Q))
+        residuals = []
         dm = 1.0 - DIAMOND_MARGIN
         for k in range(N):
             zs += [X[k], U[k]]
             xn, urf = self._dynamics(X[k], U[k], par)
             pk = X[k][0:2]
             J += ca.mtimes([pk.T, Pm, pk]) + ca.mtimes([urf.T, Qm, urf])
+            residuals += [ca.mtimes(Ph, pk), ca.mtimes(Qh, urf)]
             # gap_k first, then the path rows of stage k (the order fatrop requires).
             add(X[k + 1] - xn, 0.0, 0.0, 'gap', k)
             if k == 0:
@@ -399,6 +487,7 @@ class DisturbanceRejectionMPC:
         zs.append(X[N])
         pN = X[N][0:2]
         J += p.terminal_weight * ca.sumsqr(pN)
+        residuals.append(math.sqrt(p.terminal_weight) * pN)
         add_feas(ca.sumsqr(pN), self._eps ** 2, 'term', N)
 
         z = ca.vertcat(*zs)
@@ -435,7 +524,10 @@ class DisturbanceRejectionMPC:
         self._deadline = _Deadline()
         names = self.params.solver.split('+')
         self._fast = None
-        if len(names) == 2:
+        if names[0] == 'rti_hpipm':
+            kinds = [kind for _, kind, _ in g_kind]
+            self._fast = (names[0], _RealTimeIteration(self, z, par, J, ca.vertcat(*residuals), gv, kinds))
+        elif len(names) == 2:
             self._fast = (names[0], self._make_solver(nlp, names[0], 'fast'))
         robust = names[-1]
         self._warm = (robust, self._make_solver(nlp, robust, 'warm'))
@@ -586,10 +678,14 @@ class DisturbanceRejectionMPC:
         if ok and not finite:
             ok, status = False, f'non-finite solution ({status})'
         if finite:
-            gval = np.asarray(self._eval(z, par)[1], dtype=float).ravel()
+            # the real-time iteration evaluated g at its answer already (one CasADi call fewer: ~0.1 ms)
+            gval = np.asarray(sol['g'] if isinstance(solver, _RealTimeIteration) else self._eval(z, par)[1],
+                              dtype=float).ravel()
             if ok:
-                # Float tolerance check of the returned point against all constraints.
-                viol = float(np.max(np.maximum(self._lbg - gval, gval - ubg)))
+                # Float tolerance check of the returned point against all constraints (a real-time iteration's
+                # against its linear rows: its gaps and norm rows hold to first order only, by design).
+                rows = getattr(solver, 'checked_rows', slice(None))
+                viol = float(np.max(np.maximum(self._lbg - gval, gval - ubg)[rows]))
                 if viol > self.params.check_tol:
                     ok, status = False, f'constraint violation {viol:.2e} > check_tol ({status})'
             # Keep the multipliers of active inequality rows only (also for failed iterates kept
