@@ -66,7 +66,8 @@ class FlexibleArmPlant(DobNode):
         self.publish_sample()
         lp = self.loop
         self.get_logger().info(f"plant up: period {self.p['control_period']} s in {lp.substeps} exact substeps, "
-                               f"noise sigma {lp.sigma:.3g} rad, load {lp.load.tolist()} N m")
+                               f"noise sigma {lp.sigma:.3g} rad, encoder step {lp.sensor.step.tolist()} rad, delay "
+                               f"{lp.sensor.spec.delay_samples} samples, load {lp.load.tolist()} N m")
 
     def run(self, executor, stop):
         while not stop.is_set():

@@ -98,3 +98,38 @@ def test_dac_clips_and_quantises_to_signed_levels():
                 dict(max_torque=[1.0, 2.0, 3.0], n=2), dict(max_torque=[1.0], bits=40)):
         with pytest.raises(ValueError):
             TorqueDac(**bad)
+
+
+def _flexible_arm_samples(overrides, n=40):
+    """n samples of the flexible arm's plant loop (its step response to a held torque) with its PLANT_PARAMS."""
+    from dob_control_ros.systems.flexible_arm.schema import PLANT_PARAMS, make_plant_loop
+    pp = {q.name: q.default for q in PLANT_PARAMS}
+    pp.update(overrides)
+    loop = make_plant_loop(pp)
+    ys, ss = [], []
+    for _ in range(n):
+        s = loop.sample()
+        ys.append(s.y)
+        ss.append(s.x[[2, 6]])
+        loop.advance([2.0, -1.0])
+    return loop, np.array(ys), np.array(ss)
+
+
+def test_the_flexible_arm_measures_through_the_shared_sensor_model():
+    """The flexible arm's plant (seed 004) uses models/sensors.py like every other plant: its white noise is the
+    draw it always was (the seed's SNR, from noise.seed: sigma * standard normals, bit for bit, so recorded runs
+    keep their noise), and an encoder's counts and a delay are there by parameter."""
+    loop, y, s = _flexible_arm_samples({'noise.snr_db': 60.0})
+    sigma = (np.pi / 3) / 10 ** 3
+    assert loop.sigma == sigma
+    rng = np.random.default_rng(4)
+    np.testing.assert_array_equal(y, s + sigma * rng.standard_normal((len(y), 2)))
+    # an encoder of 4096 counts/rev: the angles on its grid, within half a count of the truth
+    _, y, s = _flexible_arm_samples({'sensor.counts_per_rev': [4096.0, 4096.0]})
+    step = 2 * np.pi / 4096
+    np.testing.assert_allclose(y / step, np.round(y / step), atol=1e-9)
+    assert np.abs(y - s).max() <= step / 2 + 1e-15 and np.abs(y - s).max() > step / 10
+    # a delay of 3 periods: the angle of 3 samples before (the first held)
+    _, y, s = _flexible_arm_samples({'sensor.delay_samples': 3})
+    np.testing.assert_array_equal(y[3:], s[:-3])
+    np.testing.assert_array_equal(y[:3], np.repeat(s[:1], 3, axis=0))

@@ -37,13 +37,15 @@ class PlantSample:
 
 
 class PlantLoop:
-    """The simulated arm's periods (models/flexible_arm.LinearPlant in exact substeps), with measurement noise
-    at sigma (one draw per sample, from noise_seed), the load from load_start_s, actuator clipping and NaN
-    samples for fault injection."""
+    """The simulated arm's periods (models/flexible_arm.LinearPlant in exact substeps), the joint angles measured
+    through ``sensor`` (models/sensors.SensorSpec: the seed's white noise, and an encoder's counts and a delay in
+    samples if given; None: ideal), the load from load_start_s, actuator clipping and NaN samples for fault
+    injection."""
 
-    def __init__(self, arm, control_period, substep_s, x0, torque_limit, load, load_start_s=0.0, sigma=0.0,
-                 noise_seed=0, nan_samples=()):
+    def __init__(self, arm, control_period, substep_s, x0, torque_limit, load, load_start_s=0.0, sensor=None,
+                 nan_samples=()):
         from dob_control_ros.models.flexible_arm import LinearPlant
+        from dob_control_ros.models.sensors import SampledSensor, SensorSpec
         ratio = control_period / substep_s
         if abs(ratio - round(ratio)) > 1e-9 * ratio:
             raise ValueError(f'control_period {control_period} s must be a whole multiple of substep_s {substep_s} s')
@@ -53,8 +55,8 @@ class PlantLoop:
         self.plant = LinearPlant(arm, substep_s, x0)
         self.limit = np.asarray(torque_limit, dtype=float)
         self.load, self.load_start_s = np.asarray(load, dtype=float), float(load_start_s)
-        self.sigma = float(sigma)
-        self.rng = np.random.default_rng(noise_seed)
+        self.sensor = SampledSensor(sensor or SensorSpec(), 2, control_period)
+        self.sigma = float(self.sensor.noise_std.max())
         self.nan_samples = {int(k) for k in nan_samples if k >= 0}
         self.k = 0
         self.u_applied = np.zeros(2)
@@ -78,9 +80,9 @@ class PlantLoop:
         return out
 
     def sample(self):
-        """The sample of the current time (call once per period: it draws the noise)."""
+        """The sample of the current time (call once per period: it draws the noise and moves the delay line)."""
         x = self.plant.x.copy()
-        y = x[[2, 6]] + (self.sigma * self.rng.standard_normal(2) if self.sigma > 0.0 else 0.0)
+        y, _ = self.sensor.measure(x[[2, 6]], x[[3, 7]])
         if self.k in self.nan_samples:
             y, x = np.full(2, math.nan), np.full(8, math.nan)
         return PlantSample(self.k, self.k * self.period_ns, y, self.u_applied.copy(), x, self.load_now().copy())

@@ -56,6 +56,11 @@ PLANT_PARAMS = [
     Param('noise.signal_amplitude', math.pi / 3, 'the signal level the SNR refers to (the seed\'s step)', 'rad',
           1e-9, 100.0),
     Param('noise.seed', 4, 'noise generator seed (runs are reproducible)', '', 0, 2**31 - 1),
+    # The joint sensors beyond the seed's white noise (models/sensors.py, as every plant's): ideal by default; the
+    # seed names no encoder.
+    Param('sensor.counts_per_rev', [0.0, 0.0], 'encoder counts per joint revolution (0 = not quantised)', '', 0.0,
+          1e9, length=2),
+    Param('sensor.delay_samples', 0, 'whole control periods between the true angles and joint_states', '', 0, 10000),
     Param('load.deflection', [0.0, 0.0], 'constant link load torques sized to deflect the links this much at rest '
           '(the seed\'s eq. 28: 0.001)', 'rad', -1.0, 1.0, length=2),
     Param('load.start_s', 0.0, 'the load acts from this simulated time on', 's', 0.0, 1e6),
@@ -236,14 +241,17 @@ def make_plant_loop(pp):
     """The plant's loop of a PLANT_PARAMS set (the plant node's, the in-process closed loop's)."""
     from dob_control_ros.models.flexible_arm import load_for_deflection
     from dob_control_ros.systems.flexible_arm.loops import PlantLoop
+    from dob_control_ros.models.sensors import SensorSpec
     arm = arm_from_params(pp, 'arm')
     sigma = 0.0 if pp['noise.snr_db'] <= 0.0 else pp['noise.signal_amplitude'] / 10.0 ** (pp['noise.snr_db'] / 20.0)
+    sensor = SensorSpec(counts_per_rev=tuple(pp['sensor.counts_per_rev']), noise_std=(sigma,),
+                        delay_samples=int(pp['sensor.delay_samples']), seed=int(pp['noise.seed']))
     try:
         return PlantLoop(arm, pp['control_period'], pp['substep_s'], pp['initial_state'], pp['torque_limit'],
-                         load_for_deflection(arm, pp['load.deflection']), pp['load.start_s'], sigma, pp['noise.seed'],
+                         load_for_deflection(arm, pp['load.deflection']), pp['load.start_s'], sensor,
                          pp['fault.nan_samples'])
     except ValueError as exc:
-        raise ParameterError(f"parameters 'control_period' / 'substep_s': {exc}") from None
+        raise ParameterError(f"parameters 'control_period' / 'substep_s' / 'sensor.*': {exc}") from None
 
 
 def closed_loop(pp, cp, duration_s):
