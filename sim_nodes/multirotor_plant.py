@@ -34,7 +34,8 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
 from dob_control_ros.models.multirotor import (AttitudeController, QuadrotorBody, QuadrotorState, quat_from_euler_zyx,
-                                               quat_mul, quat_to_rot, rot_to_euler_zyx)
+                                               quat_to_rot, rot_to_euler_zyx)
+from dob_control_ros.models.sensors import PoseSensor
 from dob_control_ros.nodes.common import (LATCHED_DEPTH, AnswerWait, DobNode, LoopStats, ParameterError, command_health,
                                           declare_parameters, monotonic_s, ns_to_stamp, reliable_qos, run_node)
 from dob_control_ros.systems.multirotor import interface as iface
@@ -90,7 +91,12 @@ class MultirotorPlant(DobNode):
         self.commands_received = 0      # every command callback (a fault relay's deliveries)
         self.last_reject = None
         self.h_max = p['step_period'] / p['integration_substeps']
-        self.noise = np.random.default_rng(p['odometry.noise_seed'])
+        try:
+            self.sensor = PoseSensor(p['odometry.position_noise_std'], p['odometry.velocity_noise_std'],
+                                     p['odometry.attitude_noise_std'], p['odometry.noise_seed'],
+                                     p['odometry.position_quantum'], p['step_period'])
+        except ValueError as exc:
+            raise ParameterError(f"parameter 'odometry.*': {exc}") from None
         self.delayed = []                    # odometry waiting out odometry.delay_steps
         self.stats = LoopStats(p['step_period'])
         qos = reliable_qos(LATCHED_DEPTH, latched_history=True)
@@ -199,21 +205,10 @@ class MultirotorPlant(DobNode):
         self.stats.tick_end(monotonic_s() - start)
 
     def measured(self):
-        """p, q, v_body with the configured noise (attitude noise: a small rotation about a random axis)."""
-        p = self.p
+        """p, q, v_body as the odometry sensor reads them (models/sensors.PoseSensor)."""
         x = self.x
-        pos, q = x[0:3].copy(), x[6:10].copy()
-        R = quat_to_rot(q)
-        v_body = R.T @ x[3:6]
-        if p['odometry.position_noise_std'] > 0:
-            pos += self.noise.normal(0.0, p['odometry.position_noise_std'], 3)
-        if p['odometry.velocity_noise_std'] > 0:
-            v_body += self.noise.normal(0.0, p['odometry.velocity_noise_std'], 3)
-        if p['odometry.attitude_noise_std'] > 0:
-            e = self.noise.normal(0.0, p['odometry.attitude_noise_std'], 3)
-            q = quat_mul(q, np.array([1.0, 0.5 * e[0], 0.5 * e[1], 0.5 * e[2]]))
-            q /= np.linalg.norm(q)
-        return pos, q, v_body
+        q = x[6:10]
+        return self.sensor.measure(x[0:3], q, quat_to_rot(q).T @ x[3:6])
 
     def publish_state(self, now_ns):
         self.delayed.append((now_ns, *self.measured()))

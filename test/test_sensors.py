@@ -133,3 +133,39 @@ def test_the_flexible_arm_measures_through_the_shared_sensor_model():
     _, y, s = _flexible_arm_samples({'sensor.delay_samples': 3})
     np.testing.assert_array_equal(y[3:], s[:-3])
     np.testing.assert_array_equal(y[:3], np.repeat(s[:1], 3, axis=0))
+
+
+@pytest.mark.parametrize('stds', [(0.01, 0.01, 0.017), (0.0, 0.02, 0.0), (0.01, 0.0, 0.017), (0.0, 0.0, 0.017)])
+def test_the_multirotor_odometry_is_the_draw_its_plant_made(stds):
+    """models/sensors.PoseSensor is the multirotor plant's odometry noise moved into the shared model: from the same
+    seed it gives the plant's old draws bit for bit (written out here as the plant had them: position, body velocity,
+    attitude, each only when its std is > 0), so the _hw scenarios fly the same noise; a position quantum puts the
+    position on its grid."""
+    from dob_control_ros.models.multirotor import quat_mul
+    from dob_control_ros.models.sensors import PoseSensor
+    sp, sv, sa = stds
+    sensor = PoseSensor(sp, sv, sa, seed=2, h=0.01)
+    rng = np.random.default_rng(2)
+    truth = np.random.default_rng(9)
+    for _ in range(50):
+        p, v = truth.normal(size=3), truth.normal(size=3)
+        q = truth.normal(size=4)
+        q /= np.linalg.norm(q)
+        pm, qm, vm = sensor.measure(p, q, v)
+        p_old, v_old, q_old = p.copy(), v.copy(), q.copy()
+        if sp > 0:
+            p_old += rng.normal(0.0, sp, 3)
+        if sv > 0:
+            v_old += rng.normal(0.0, sv, 3)
+        if sa > 0:
+            e = rng.normal(0.0, sa, 3)
+            q_old = quat_mul(q_old, np.array([1.0, 0.5 * e[0], 0.5 * e[1], 0.5 * e[2]]))
+            q_old /= np.linalg.norm(q_old)
+        np.testing.assert_array_equal(pm, p_old)
+        np.testing.assert_array_equal(vm, v_old)
+        np.testing.assert_array_equal(qm, q_old)
+    grid = PoseSensor(position_quantum=0.005)
+    pm, _, _ = grid.measure(np.array([0.0123, -0.0071, 1.0]), np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3))
+    np.testing.assert_allclose(pm, [0.01, -0.005, 1.0], atol=1e-15)
+    with pytest.raises(ValueError, match='attitude_noise_std'):
+        PoseSensor(attitude_noise_std=-1.0)

@@ -144,6 +144,34 @@ class SampledSensor:
         return q_m, np.array(v_m, dtype=float)
 
 
+class PoseSensor:
+    """A rigid body's odometry (the multirotor's): position [m] and body velocity [m/s] through a SampledSensor (white
+    noise; a position quantum, a pose read on a grid), then the attitude through a small random rotation,
+    q_m = q (x) [1, e/2] normalised (the first-order quaternion of the rotation vector e), e ~ N(0, attitude_std^2)
+    per axis. One seeded generator draws position, velocity, then attitude noise, each only when its std is > 0: the
+    multirotor plant's draws before it moved here, so a seed gives the same odometry as it did. No delay here: the
+    plant publishes late instead, stamped when measured (odometry.delay_steps), which is a transport delay."""
+
+    def __init__(self, position_noise_std=0.0, velocity_noise_std=0.0, attitude_noise_std=0.0, seed=0,
+                 position_quantum=0.0, h=1.0):
+        self.translational = SampledSensor(SensorSpec(quantum=(position_quantum,), noise_std=(position_noise_std,),
+                                                      velocity_noise_std=(velocity_noise_std,), seed=seed), 3, h)
+        if not (math.isfinite(attitude_noise_std) and attitude_noise_std >= 0.0):
+            raise ValueError(f'attitude_noise_std must be finite and >= 0, got {attitude_noise_std}')
+        self.attitude_noise_std = float(attitude_noise_std)
+
+    def measure(self, p, q, v_body):
+        """(p, q [w, x, y, z], v_body) as measured at this sample (call once per sample: it draws the noise)."""
+        p_m, v_m = self.translational.measure(p, v_body)
+        q = np.asarray(q, dtype=float)
+        if self.attitude_noise_std > 0.0:
+            from dob_control_ros.models.multirotor import quat_mul
+            e = self.attitude_noise_std * self.translational.rng.standard_normal(3)
+            q = quat_mul(q, np.array([1.0, 0.5 * e[0], 0.5 * e[1], 0.5 * e[2]]))
+            q /= np.linalg.norm(q)
+        return p_m, q.copy(), v_m
+
+
 class TorqueDac:
     """A torque command through a signed DAC: clipped to +-max_torque, quantised to step = max_torque / 2^(bits-1)."""
 

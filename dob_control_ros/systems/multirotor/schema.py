@@ -46,6 +46,8 @@ PLANT_PARAMS = [
     Param('odometry.velocity_noise_std', 0.0, 'odometry velocity noise', 'm/s', 0.0, 10.0),
     Param('odometry.attitude_noise_std', 0.0, 'odometry attitude noise (small-angle, per axis)', 'rad', 0.0, 1.0),
     Param('odometry.noise_seed', 2, 'noise generator seed', '', 0, 2**31 - 1),
+    Param('odometry.position_quantum', 0.0, 'the position read on a grid of this step (0: not quantised)', 'm', 0.0,
+          10.0),
     Param('odometry.delay_steps', 0, 'odometry published this many steps late (stamped when measured)', '', 0, 100),
     Param('cmd_timeout_s', 0.1, 'a command older than this is not applied: level attitude, failsafe thrust', 's',
           0.001, 10.0),
