@@ -33,11 +33,16 @@ phantom_plant:
 
 
 def run(path, bags_dir):
-    subprocess.run([sys.executable, '-m', 'dob_control_ros.runner', 'run', path, '--no-plots', '--bags-dir', bags_dir],
-                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False, timeout=600)
+    """The report of the run this call made (the runner exits 1 for a run that misses its checks: still a run)."""
     stem = os.path.splitext(os.path.basename(path))[0]
-    runs = sorted(d for d in os.listdir(bags_dir) if d.startswith(stem + '_'))
-    with open(os.path.join(bags_dir, runs[-1], 'report.json')) as f:
+    before = set(os.listdir(bags_dir))
+    out = subprocess.run([sys.executable, '-m', 'dob_control_ros.runner', 'run', path, '--no-plots', '--bags-dir',
+                          bags_dir], capture_output=True, text=True, check=False, timeout=600)
+    new = sorted(d for d in set(os.listdir(bags_dir)) - before if d.startswith(stem + '_'))
+    report = os.path.join(bags_dir, new[-1], 'report.json') if new else None
+    if report is None or not os.path.isfile(report):
+        raise SystemExit(f'{stem}: the runner wrote no report (exit {out.returncode}):\n{out.stderr[-2000:]}')
+    with open(report) as f:
         return json.load(f)
 
 

@@ -47,6 +47,13 @@ def test_the_qp_is_the_nlps_linearisation(rti8):
     assert np.abs(A - fd_jac).max() <= 1e-6
     np.testing.assert_array_equal(gq.ravel(), g(z))
     assert np.linalg.eigvalsh(H).min() >= -1e-10
+    # the residuals are the cost's (J = ||R||^2, the NLP's J written a second time as squares) and H is the
+    # Gauss-Newton 2 R_z' R_z, R_z by central differences (measured 7e-11 relative; limit 1e-6)
+    R = lambda x: np.asarray(rti.residuals(x, PAR), float).ravel()           # noqa: E731
+    for x in (z, _point(mpc, seed=11)):
+        assert abs(J(x) - float(R(x) @ R(x))) <= 1e-12 * max(1.0, J(x))
+    Rz = np.column_stack([(R(z + h * e) - R(z - h * e)) / (2 * h) for e in eye])
+    assert np.abs(H - 2.0 * Rz.T @ Rz).max() <= 1e-6 * np.abs(H).max()
     # the gap rows read x_{k+1} = A_k x_k + B_k u_k: -I on x_{k+1}
     gap = np.flatnonzero(rti._sign < 0)
     np.testing.assert_array_equal(A[gap[:3]][:, mpc._ix[1]], -np.eye(3))
@@ -95,14 +102,29 @@ def test_the_real_time_iteration_tracks_as_the_full_sqp(N):
 
 def test_an_infeasible_real_time_iteration_is_retried_by_ipopt_and_falls_back_safely():
     """8 m behind with the terminal row on (||p_N|| <= epsilon = 0.37 m, unreachable at <= 1 m/s in 0.4 s): the
-    QP has no solution, IPOPT retries from the same point and fails as well, and the tick ends in the fallback
-    chain with a command inside the diamond (never an unchecked QP answer)."""
+    QP has no solution, IPOPT retries from the same point and finds none either, and the tick flies the previous plan
+    shifted, inside the diamond (never an unchecked QP answer)."""
     mpc = make(8)
     mpc.solve([0.1, 0.0], 0.0, U_R, 0.0)                  # a warm start
     mpc.feasibility_active = True
     res = mpc.solve([8.0, 0.0], 0.0, U_R, 0.0)
     assert res.status.startswith('rti_hpipm: hpipm'), res.status
-    assert '; ipopt: ' in res.status, res.status
-    assert res.fallback != 'none' or res.solver_used == 'ipopt', res.status
+    assert '; ipopt: Infeasible_Problem_Detected' in res.status, res.status
+    assert res.fallback == 'shifted_plan', res.status
     assert diamond_value(res.command, mpc.params) <= 1.0 + 1e-12
     assert mpc.counters['retries'] == 1
+
+
+def test_a_real_time_iteration_far_off_its_model_is_refused_and_ipopt_answers():
+    """After a jump of the state (0.6 m, 0.8 rad off the plan it starts from) one Gauss-Newton step leaves shooting
+    gaps of 1e-2 or more (measured 2.5e-2 at N = 8, 1.1e-2 at N = 80): above RTI_MAX_GAP the answer is refused
+    and IPOPT solves the tick from the same point; the status names the gap."""
+    from dob_control_ros.controllers.drmpc import RTI_MAX_GAP
+    for N in (8, 80):
+        mpc = make(N)
+        mpc.solve([0.1, 0.0], 0.0, U_R, 0.0)
+        mpc.solve([0.1, 0.0], 0.0, U_R, 0.0)
+        res = mpc.solve([0.6, -0.4], 0.8, U_R, 0.3)
+        assert f'> {RTI_MAX_GAP:g}; ipopt: Solve_Succeeded' in res.status, res.status
+        assert (res.fallback, res.solver_used) == ('none', 'ipopt'), res.status
+        assert diamond_value(res.command, mpc.params) <= 1.0 + 1e-12

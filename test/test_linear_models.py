@@ -108,11 +108,14 @@ def _ackermann_40_digits(A, c, poles):
     ([0.5, 1.0, 3.0], [-1.0, -2.0, -3.0, -4.0, -5.0, -6.0]),
     ([2.0], [-1.0, -1.5]),
     ([1.0, 2.0], [-1 + 1j, -1 - 1j, -3.0, -4.0]),
+    ([0.5, 1.0, 3.0, 100.0], [-1.0, -2.0, -3.0, -4.0, -5.0, -6.0, -7.0, -8.0]),   # 200x apart: placed time-scaled
+    ([1.0, 2.0, 3.0, 30.0], [-2.0, -3.0, -4.0, -5.0, -6.0, -7.0, -8.0, -9.0]),
 ])
 def test_single_output_pole_placement_is_exact_and_is_scipys_gain(frequencies, poles):
-    """The gain puts eig(W - L C) on the poles (1e-8), equals a 40-digit Ackermann formula (measured at most
-    3.6e-15 on the seed's case, where scipy's place_poles is 4.7e-12 off: limit 1e-13 relative) and scipy's gain,
-    which is the same unique gain (limit 1e-10 relative, measured 2.1e-12)."""
+    """The gain puts eig(W - L C) on the poles (1e-8; measured at most 5.8e-10), equals a 40-digit Ackermann formula
+    (measured at most 3.5e-16 relative; scipy's place_poles is 2e-13 off on the seed's case and 1.6e-10 on
+    [1, 2, 3, 30]: limit 1e-13) and scipy's gain, which is the same unique gain (limit 1e-9, scipy's own error
+    above). Unscaled, the [0.5, 1, 3, 100] case was refused as unobservable (condition 4e14)."""
     from scipy.signal import place_poles
     W, C = harmonic_exosystem(frequencies)
     L = single_output_observer_gain(W, C, poles)
@@ -120,7 +123,7 @@ def test_single_output_pole_placement_is_exact_and_is_scipys_gain(frequencies, p
                                atol=1e-8)
     scale = np.abs(L).max()
     assert np.abs(L - _ackermann_40_digits(W, C, poles)).max() <= 1e-13 * scale
-    assert np.abs(L - place_poles(W.T, C.T, poles).gain_matrix.T.ravel()).max() <= 1e-10 * scale
+    assert np.abs(L - place_poles(W.T, C.T, poles).gain_matrix.T.ravel()).max() <= 1e-9 * scale
 
 
 def test_single_output_pole_placement_refuses_what_it_cannot_place():

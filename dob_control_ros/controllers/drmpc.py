@@ -40,17 +40,19 @@ Measured with ``benchmarks/bench_drmpc.py --baseline-ticks 0 --solver S --horizo
 400 ticks, this 2-core machine; solve-time median / p99 / max in ms):
     S                 N = 80                 N = 8
     sqp_qrqp+ipopt    0.80 / 1.6 / 8.2       0.24 / 0.45 / 2.5   no fallbacks (default)
-    rti_hpipm+ipopt   1.10 / 2.1 / 12.4      0.53 / 1.0 / 4.4    no fallbacks; with --reference sqp_qrqp+ipopt in the
-    sqp_qrqp+ipopt    1.41 / 2.6 / 11.9      0.59 / 1.0 / 4.2    same process (this machine is slower today than
-                                                                 in the row above): 0.78x / 0.90x the SQP's median
-The real-time iteration's tracking is the SQP's (RMS 3.423e-4 m both at N = 80; its summed stage cost 0.1 % higher,
-the one-iteration lag in the transient). Its floor is HPIPM's through CasADi here: ~0.24 ms per call plus ~0.1 ms
-per interior-point iteration at N = 80 (5-7 iterations), so a median <= 0.3 ms is out of its reach.
     ipopt             3.2 / 7.2 / 8.5        1.3 / 3.0 / 113     (1 shifted_plan at N = 8)
     sqp_qrqp alone    0.80 / 1.6 / 9.0       0.26 / 0.45 / 2.1   fails from cold in hard states
     sqp_osqp          1.4 / 57 / 122         0.33 / 0.68 / 2.3   osqp rejects non-convex QPs
     fatrop            43 / 150 / 300         0.41 / 42 / 258     stalls (Riccati regularisation
                                                                  of the indefinite Hessian)
+The real-time iteration against the default in the same process, on a day this machine was slower than for the
+table above (``--solver rti_hpipm+ipopt --reference sqp_qrqp+ipopt``; median / p99 / max in ms):
+    S                 N = 80                 N = 8
+    rti_hpipm+ipopt   1.10 / 2.1 / 12.4      0.53 / 1.0 / 4.4    no fallbacks; 0.78x / 0.90x the SQP's median
+    sqp_qrqp+ipopt    1.41 / 2.6 / 11.9      0.59 / 1.0 / 4.2
+Its tracking is the SQP's (RMS 3.423e-4 m both at N = 80; its summed stage cost 0.1 % higher, the one-iteration lag
+in the transient). Its floor is HPIPM's through CasADi here: ~0.24 ms per call plus ~0.1 ms per interior-point
+iteration at N = 80 (5-7 iterations), so a median <= 0.3 ms is out of its reach.
 Single shooting (2N variables, dense Hessian; experiment outside this module): IPOPT 8.7 ms median
 at N = 80 (vs 3.2 multiple shooting), qrqp/qpoases unreliable at N = 80 (qpoases max 5 s).
 Convexified SQP ('regularize' / 'eigen-clip') lost quadratic convergence (30+ iterations).
@@ -180,6 +182,10 @@ class _Deadline(ca.Callback):
 # then stops at the NLP's optimum (plan within 1.5e-8 of IPOPT's at tol 1e-10, test_drmpc_rti.py); with 'speed_abs'
 # and 1e-6 it stopped 4.4e-4 away (cost 3.4e-6 higher), for 6 % less time per tick (bench_drmpc.py's closed loop:
 # median 1.06 against 1.13 ms).
+# A real-time iteration's answer whose shooting gaps (its model's one-step error, m and rad) exceed this is refused
+# and retried by the robust solver: its prediction is then not the model's. Measured in bench_drmpc.py's closed loops:
+# at most 8.7e-4 (N = 80) and 1.6e-3 (N = 8), in the start-up transient; median 1e-11.
+RTI_MAX_GAP = 1e-2
 # An absent bound (the feasibility rows while off, their lower side) reaches HPIPM as this number: CasADi's default
 # 1e8 carries a rounding of 1e8 eps = 1.5e-8 into the residuals, above the 1e-8 asked (HPIPM then ran to its
 # iteration limit). The rows' values in dz are below 1e3 (2 p' dp at 10 m away: 200).
@@ -207,14 +213,15 @@ class _RealTimeIteration:
     with the cost's Gauss-Newton Hessian (J = ||R||^2, positive semidefinite, so no convexification and no line
     search) and the constraints linearised, and z + dz is the answer. Its linear rows (the initial state and the
     diamond) hold to the QP's tolerance; the shooting gaps and the feasibility rows' norms to first order, and the
-    next tick's iteration closes what remains (they are reported, not refused). Called like an nlpsol (x0, p, lbg,
-    ubg; x, lam_g, lam_x, f; stats()) so that the pair's fallback chain treats it as the fast solver.
+    next tick's iteration closes what remains. The largest gap is in the status; above RTI_MAX_GAP the answer is
+    refused (after a jump of the state the linearisation is far off). Called like an nlpsol (x0, p, lbg, ubg; x,
+    lam_g, lam_x, f; stats()) so that the pair's fallback chain treats it as the fast solver.
 
     HPIPM's layout: variables [x0 u0 x1 u1 .. xN] (the NLP's already) and rows [gap0 lincon0 gap1 lincon1 ..],
     the gap rows as x_{k+1} = A x_k + B u_k (A B -I): the NLP's gap rows x_{k+1} - f are negated here.
     """
 
-    def __init__(self, mpc, z, par, J, R, g, kinds):
+    def __init__(self, mpc, z, par, R, g, kinds):
         N, nz = mpc.N, z.shape[0]
         sign = np.where(np.array(kinds) == 'gap', -1.0, 1.0)
         gq = g * ca.DM(sign)
@@ -222,6 +229,7 @@ class _RealTimeIteration:
         H = 2.0 * ca.mtimes(Rz.T, Rz)
         A = ca.jacobian(gq, z)
         self._lin = ca.Function('drmpc_rti_linearise', [z, par], [H, 2.0 * ca.mtimes(Rz.T, R), A, gq])
+        self.residuals = ca.Function('drmpc_rti_residuals', [z, par], [R])     # J = ||R||^2 (tests check it)
         self._eval = mpc._eval
         ng = [5] + [3] * (N - 1) + [1]        # stage 0: init (3) + diamond (2); k: diamond + norm row; N: norm row
         assert sum(ng) + 3 * N == g.shape[0], 'row layout changed: update the RTI stage sizes'
@@ -231,6 +239,8 @@ class _RealTimeIteration:
         self._sign = sign
         self._nz = nz
         self.checked_rows = np.isin(kinds, ['init', 'diamond'])
+        self._gap_rows = sign < 0
+        self.last_gap = float('nan')
         self._stats = {}
 
     def __call__(self, x0, p, lbg, ubg, lam_g0=None, lam_x0=None):
@@ -244,6 +254,11 @@ class _RealTimeIteration:
         self._stats = {'success': bool(st.get('success', False)), 'iter_count': 1,
                        'return_status': f"hpipm {st.get('return_status', '')} in {st.get('iter_count', '?')} it"}
         f, g = self._eval(z, p)
+        self.last_gap = gap = float(np.max(np.abs(np.asarray(g, dtype=float).ravel()[self._gap_rows])))
+        self._stats['return_status'] += f', max gap {gap:.1e}'
+        if not gap <= RTI_MAX_GAP:        # the linearisation is off: the robust solver retries from the same point
+            self._stats['success'] = False
+            self._stats['return_status'] += f' > {RTI_MAX_GAP:g}'
         return {'x': z, 'lam_g': self._sign * np.asarray(sol['lam_a'], dtype=float).ravel(),
                 'lam_x': np.zeros(self._nz), 'f': f, 'g': g}
 
@@ -526,7 +541,7 @@ class DisturbanceRejectionMPC:
         self._fast = None
         if names[0] == 'rti_hpipm':
             kinds = [kind for _, kind, _ in g_kind]
-            self._fast = (names[0], _RealTimeIteration(self, z, par, J, ca.vertcat(*residuals), gv, kinds))
+            self._fast = (names[0], _RealTimeIteration(self, z, par, ca.vertcat(*residuals), gv, kinds))
         elif len(names) == 2:
             self._fast = (names[0], self._make_solver(nlp, names[0], 'fast'))
         robust = names[-1]

@@ -89,7 +89,11 @@ def single_output_observer_gain(A, c, poles):
     poles = np.asarray(poles, dtype=complex).ravel()
     if poles.size != n or not np.all(np.isfinite(poles)):
         raise ValueError(f'observer gain: {n} finite poles expected, got {poles.size}')
-    coeffs = np.poly(poles)
+    # Placed in the time scale s of the fastest eigenvalue or pole (A/s and poles/s, then L = s L_s): unscaled, the
+    # rows c A^k grow like s^k and a harmonic observer of 100 rad/s looked unobservable (condition 4e14).
+    scale = max(float(np.max(np.abs(np.linalg.eigvals(A)))) if n else 0.0, float(np.max(np.abs(poles))), 1e-300)
+    A = A / scale
+    coeffs = np.poly(poles / scale)
     if np.max(np.abs(coeffs.imag)) > 1e-9 * np.max(np.abs(coeffs)):
         raise ValueError('observer gain: complex poles must come in conjugate pairs')
     O = np.empty((n, n))
@@ -103,4 +107,4 @@ def single_output_observer_gain(A, c, poles):
     phi = np.zeros((n, n))
     for a in coeffs.real:                 # Horner: phi(A) = A^n + a_1 A^(n-1) + ... + a_n I
         phi = phi @ A + a * np.eye(n)
-    return phi @ np.linalg.solve(O, np.eye(n)[:, -1])
+    return scale * (phi @ np.linalg.solve(O, np.eye(n)[:, -1]))
