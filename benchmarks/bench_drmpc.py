@@ -38,7 +38,7 @@ from scipy.optimize import minimize  # noqa: E402
 
 from dob_control_ros.controllers.drmpc import (FALLBACKS, DisturbanceRejectionMPC,  # noqa: E402
                                                DrmpcParams)
-from dob_control_ros.models.unicycle import (follower_rate, leader_closed_form,  # noqa: E402
+from dob_control_ros.models.unicycle import (follower_rate, input_error, leader_closed_form,  # noqa: E402
                                              rk4_step, tracking_error)
 from dob_control_ros.observers.wmr_dob import HarmonicDisturbanceObserver  # noqa: E402
 
@@ -149,9 +149,8 @@ def realised_cost(rec, prm, u_r):
     P, Q = np.asarray(prm.P, float), np.asarray(prm.Q, float)
     total = 0.0
     for r in rec:
-        p, th = np.asarray(r['p_rf'], float), float(r['theta_rf'])
-        v, w = r['res'].u_tilde0
-        urf = np.array([u_r[0] * math.cos(th) - v, u_r[0] * math.sin(th) - prm.rho * w])
+        p = np.asarray(r['p_rf'], float)
+        urf = input_error(float(r['theta_rf']), u_r, r['res'].u_tilde0, prm.rho)
         total += float(p @ P @ p + urf @ Q @ urf)
     return total
 
@@ -222,6 +221,7 @@ def main(argv=None):
         if r['res'].fallback == 'none' and math.isfinite(row['ours_cold_cost']):
             c = plan_cost(mpc, r, u_r)
             subopt.append((c - row['ours_cold_cost']) / max(1.0, abs(row['ours_cold_cost'])))
+    cost = realised_cost(rec, prm, u_r)
     ref = None
     if args.reference:
         ref_prm = DrmpcParams(**dict(kw, solver=args.reference))
@@ -264,7 +264,7 @@ def main(argv=None):
         print(f'  ours / reference: median {ours["p50"] / ref["times"]["p50"]:.2f}x, '
               f'p99 {ours["p99"] / ref["times"]["p99"]:.2f}x (same process, same closed loop)')
         print(f'  tracking, ours vs reference: |p_rf| RMS over last half {np.sqrt(np.mean(err[half:] ** 2)):.3e} '
-              f'vs {ref["rms_last_half"]:.3e} m; summed stage cost {realised_cost(rec, prm, u_r):.6g} vs '
+              f'vs {ref["rms_last_half"]:.3e} m; summed stage cost {cost:.6g} vs '
               f'{ref["cost"]:.6g}; reference fallbacks {ref["fallbacks"]}')
     n_act = sum(r['res'].feasibility_active for r in rec)
     print(f'  feasibility rows active on {n_act}/{len(rec)} ticks (first at tick {first_active})')
@@ -296,7 +296,7 @@ def main(argv=None):
                    projected=mpc.counters['projected'], retries=mpc.counters['retries'],
                    rms_last_half=float(np.sqrt(np.mean(err[half:] ** 2))),
                    seed_fmincon_mean_s=SEED_FMINCON_MEAN_S, baseline=rows,
-                   plan_suboptimality=subopt, cost=realised_cost(rec, prm, u_r), reference=ref,
+                   plan_suboptimality=subopt, cost=cost, reference=ref,
                    slsqp_gradients='exact (CasADi)')
         with open(args.json, 'w') as f:
             json.dump(out, f, indent=1)

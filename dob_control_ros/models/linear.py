@@ -101,9 +101,10 @@ def single_output_observer_gain(A, c, poles):
     for i in range(n):
         O[i] = row
         row = row @ A
-    if np.linalg.cond(O) > 1e12:
+    cond = np.linalg.cond(O)
+    if cond > 1e12:
         raise ValueError(f'observer gain: the output does not observe the state (observability matrix condition '
-                         f'{np.linalg.cond(O):.1e})')
+                         f'{cond:.1e})')
     phi = np.zeros((n, n))
     for a in coeffs.real:                 # Horner: phi(A) = A^n + a_1 A^(n-1) + ... + a_n I
         phi = phi @ A + a * np.eye(n)
